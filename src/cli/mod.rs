@@ -1,0 +1,175 @@
+//! The `sphlab` command line.
+
+pub mod run;
+pub mod summary;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Exit code for bad input (files, flags, paths), as clap uses for usage errors.
+pub const EXIT_BAD_INPUT: i32 = 2;
+/// Exit code of a run that blew up.
+pub const EXIT_BLEW_UP: i32 = 3;
+/// Exit code of a run interrupted by Ctrl-C.
+pub const EXIT_INTERRUPTED: i32 = 130;
+
+/// sphlab: SPH with constant cut-off radius vs constant number of neighbours.
+#[derive(Parser, Debug)]
+#[command(name = "sphlab", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// Subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run a scenario headless and report the five phase times.
+    Run(RunArgs),
+}
+
+/// Neighbour method on the command line.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum MethodArg {
+    /// Constant cut-off radius.
+    Rcut,
+    /// Constant number of neighbours.
+    Knn,
+}
+
+/// Kernel on the command line.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum KernelArg {
+    /// Cubic B-spline.
+    Cubic,
+    /// Wendland C2.
+    Wendland,
+}
+
+/// Options shared by everything that builds a solver from a scenario file.
+#[derive(Args, Debug, Clone)]
+pub struct SolverArgs {
+    /// Scenario file (e.g. scenarios/dam_break.toml).
+    pub scenario: PathBuf,
+    /// Neighbour search method.
+    #[arg(long, value_enum)]
+    pub method: Option<MethodArg>,
+    /// N, the number of neighbours (knn), the particle itself included.
+    #[arg(long, value_name = "N")]
+    pub neighbors: Option<usize>,
+    /// Constant cut-off radius in metres (rcut); default: matched to N by eq. (2).
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    pub rcut: Option<f32>,
+    /// Cell edge as a multiple of rcut (rcut) or rN (knn); the paper uses 1.0 and 1.26.
+    #[arg(long, value_name = "F", allow_negative_numbers = true)]
+    pub cell_factor: Option<f32>,
+    /// knn: widen the search so that lists equal the true N nearest.
+    #[arg(long)]
+    pub exact: bool,
+    /// Smoothing kernel.
+    #[arg(long, value_enum)]
+    pub kernel: Option<KernelArg>,
+    /// Override any scenario key, e.g. --set fluid.speed_of_sound=30 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl SolverArgs {
+    /// The flags as scenario overrides, after the `--set` ones so that flags win.
+    pub fn overrides(&self) -> Vec<String> {
+        let mut o = self.set.clone();
+        if let Some(m) = self.method {
+            o.push(format!(
+                "neighbors.method=\"{}\"",
+                if m == MethodArg::Rcut { "rcut" } else { "knn" }
+            ));
+        }
+        if let Some(n) = self.neighbors {
+            o.push(format!("neighbors.count={n}"));
+        }
+        if let Some(r) = self.rcut {
+            o.push(format!("neighbors.rcut={}", toml_float(r as f64)));
+        }
+        if let Some(f) = self.cell_factor {
+            o.push(format!("neighbors.cell_factor={}", toml_float(f as f64)));
+        }
+        if self.exact {
+            o.push("neighbors.exact=true".into());
+        }
+        if let Some(k) = self.kernel {
+            o.push(format!(
+                "sph.kernel=\"{}\"",
+                if k == KernelArg::Cubic {
+                    "cubic"
+                } else {
+                    "wendland"
+                }
+            ));
+        }
+        o
+    }
+}
+
+/// A float as TOML accepts it (`1` would be an integer, `NaN` must be `nan`).
+pub fn toml_float(v: f64) -> String {
+    if v.is_nan() {
+        "nan".into()
+    } else if v.is_infinite() {
+        if v > 0.0 { "inf".into() } else { "-inf".into() }
+    } else if v.fract() == 0.0 && v.abs() < 1e15 {
+        format!("{v:.1}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// Arguments of `sphlab run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Scenario and solver options.
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// End time in seconds (default: the scenario's time.end).
+    #[arg(long, value_name = "T", conflicts_with = "steps")]
+    pub end: Option<f64>,
+    /// Number of steps instead of an end time.
+    #[arg(long, value_name = "K")]
+    pub steps: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T", value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Write a JSON summary of the run (schema in README.md).
+    #[arg(long, value_name = "FILE.json")]
+    pub summary: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Parse the command line and run; returns the exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_BAD_INPUT } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match cli.command {
+        Some(Command::Run(args)) => run::run(args),
+        None => {
+            eprintln!(
+                "sphlab: give a command, e.g. `sphlab run scenarios/dam_break.toml` (see --help)"
+            );
+            EXIT_BAD_INPUT
+        }
+    }
+}
+
+/// Print an input error and return the bad-input exit code.
+pub fn bad_input(msg: impl std::fmt::Display) -> i32 {
+    eprintln!("error: {msg}");
+    EXIT_BAD_INPUT
+}

@@ -1,0 +1,286 @@
+//! `sphlab run`: a headless run with a progress bar, a phase table and a JSON summary.
+
+use super::{EXIT_BLEW_UP, EXIT_INTERRUPTED, RunArgs, SolverArgs, bad_input, summary};
+use crate::driver::{self, Control, End, Series};
+use crate::scenario::{self, Scenario};
+use crate::solver::{PHASE_NAMES, Solver};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Bytes a particle needs, measured on the dam break (particles, lists, grid, scratch).
+pub const BYTES_PER_PARTICLE: f64 = 600.0;
+
+/// Load and validate the scenario of `args`, with flags applied.
+pub fn load_scenario(args: &SolverArgs) -> Result<Scenario, String> {
+    scenario::load(&args.scenario, &args.overrides()).map_err(|e| e.to_string())
+}
+
+/// Refuse scenes that would not fit in memory, with the estimate.
+pub fn check_memory(s: &Scenario) -> Result<(), String> {
+    let n = scenario::build::estimate_particles(s);
+    let need = n * BYTES_PER_PARTICLE;
+    if let Some(avail) = available_memory() {
+        if need > 0.8 * avail {
+            return Err(format!(
+                "key `spacing`: the scene would hold about {n:.3e} particles and need about {:.1} GiB, \
+                 more than the {:.1} GiB of memory available; use a larger spacing",
+                need / 2f64.powi(30),
+                avail / 2f64.powi(30)
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn available_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// Check after building that the settings make sense for this particle count.
+pub fn check_solver(s: &Scenario, solver: &Solver) -> Result<(), String> {
+    let total = solver.particles.n_fluid + solver.particles.n_wall;
+    if s.neighbors.method == crate::neighbors::Method::Knn && s.neighbors.count > total {
+        return Err(format!(
+            "key `neighbors.count`: N = {} is larger than the {} particles of the scene",
+            s.neighbors.count, total
+        ));
+    }
+    Ok(())
+}
+
+/// Check that an output file can be written, before any work is done.
+pub fn check_writable(path: &Path, what: &str) -> Result<(), String> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(format!(
+            "{what} `{}`: the folder `{}` does not exist; create it or choose another path",
+            path.display(),
+            dir.display()
+        ));
+    }
+    if path.is_dir() {
+        return Err(format!(
+            "{what} `{}` is a folder; give a file name",
+            path.display()
+        ));
+    }
+    let existed = path.exists();
+    match std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(path)
+    {
+        Ok(_) => {
+            if !existed {
+                let _ = std::fs::remove_file(path);
+            }
+            Ok(())
+        }
+        Err(e) => Err(format!(
+            "{what} `{}` cannot be written: {e}",
+            path.display()
+        )),
+    }
+}
+
+/// A thread pool of the requested size (or rayon's default).
+pub fn thread_pool(threads: Option<u16>) -> Result<rayon::ThreadPool, String> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        b = b.num_threads(t as usize);
+    }
+    b.build()
+        .map_err(|e| format!("cannot start {threads:?} threads: {e}"))
+}
+
+/// The stop flag set by Ctrl-C (installed once per process).
+pub fn interrupt_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let f = Arc::new(AtomicBool::new(false));
+        let g = f.clone();
+        // If a handler cannot be installed the run still works; Ctrl-C then kills it.
+        let _ = ctrlc::set_handler(move || g.store(true, Ordering::SeqCst));
+        f
+    })
+    .clone()
+}
+
+/// The end condition from the flags or the scenario.
+pub fn end_of(s: &Scenario, end: Option<f64>, steps: Option<u64>) -> Result<End, String> {
+    match (end, steps) {
+        (_, Some(0)) => Err("--steps must be at least 1".into()),
+        (_, Some(k)) => Ok(End::Steps(k)),
+        (Some(t), _) if !(t.is_finite() && t > 0.0) => {
+            Err(format!("--end must be a time > 0 in seconds (got {t})"))
+        }
+        (Some(t), _) => Ok(End::Time(t)),
+        (None, None) => Ok(End::Time(s.time.end)),
+    }
+}
+
+/// Print the five phases: total seconds, ms per step and share.
+pub fn print_phase_table(solver: &Solver) {
+    let steps = solver.step.max(1) as f64;
+    let total = solver.totals.total().max(1e-300);
+    println!(
+        "{:<14} {:>10} {:>12} {:>7}",
+        "phase", "total s", "ms/step", "share"
+    );
+    for (k, name) in PHASE_NAMES.iter().enumerate() {
+        let t = solver.totals.0[k];
+        println!(
+            "{:<14} {:>10.3} {:>12.4} {:>6.1}%",
+            name,
+            t,
+            1e3 * t / steps,
+            100.0 * t / total
+        );
+    }
+    println!(
+        "{:<14} {:>10.3} {:>12.4} {:>6.1}%",
+        "total",
+        total,
+        1e3 * total / steps,
+        100.0
+    );
+}
+
+/// `sphlab run`.
+pub fn run(args: RunArgs) -> i32 {
+    let scenario = match load_scenario(&args.solver) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    let end = match end_of(&scenario, args.end, args.steps) {
+        Ok(e) => e,
+        Err(e) => return bad_input(e),
+    };
+    if let Err(e) = check_memory(&scenario) {
+        return bad_input(format!("{}: {e}", args.solver.scenario.display()));
+    }
+    if let Some(p) = &args.summary {
+        if let Err(e) = check_writable(p, "--summary") {
+            return bad_input(e);
+        }
+    }
+    let pool = match thread_pool(args.threads) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let threads = pool.current_num_threads();
+    pool.install(|| {
+        let mut solver = Solver::from_scenario(&scenario);
+        if let Err(e) = check_solver(&scenario, &solver) {
+            return bad_input(format!("{}: {e}", args.solver.scenario.display()));
+        }
+        let st = solver.search.settings;
+        eprintln!(
+            "sphlab: {} — {} fluid + {} wall particles, method {} (N = {}, rcut = {:.5} m, cell factor {}), {} thread(s)",
+            scenario.name,
+            solver.particles.n_fluid,
+            solver.particles.n_wall,
+            st.method.name(),
+            st.neighbors,
+            st.rcut,
+            st.cell_factor,
+            threads
+        );
+        let ctl = Control {
+            end,
+            sample_interval: scenario.output.sample_interval,
+            stop: interrupt_flag(),
+        };
+        let mut series = Series::for_solver(&solver);
+        let mut bar = Progress::new(end, args.quiet);
+        let start = Instant::now();
+        let outcome = driver::run(&mut solver, &ctl, &mut series, &mut [&mut bar]);
+        let wall = start.elapsed().as_secs_f64();
+        bar.finish();
+        println!(
+            "{} steps, t = {:.4} s, {:.2} s wall, {:.1} steps/s, {} active / {} retired / {} escaped",
+            solver.step,
+            solver.time,
+            wall,
+            solver.step as f64 / wall.max(1e-12),
+            solver.particles.n_active,
+            solver.retired,
+            solver.escaped
+        );
+        print_phase_table(&solver);
+        if let Some(path) = &args.summary {
+            let json = summary::summary(&scenario, &solver, &series, &outcome, wall, threads);
+            let text = serde_json::to_string_pretty(&json).expect("summary serialises");
+            if let Err(e) = std::fs::write(path, text) {
+                eprintln!("error: cannot write the summary `{}`: {e}", path.display());
+                return 1;
+            }
+            eprintln!("summary written to {}", path.display());
+        }
+        if let Some(b) = &outcome.blew_up {
+            eprintln!("error: {b}");
+            return EXIT_BLEW_UP;
+        }
+        if outcome.interrupted {
+            eprintln!("interrupted at step {} (t = {:.4} s)", solver.step, solver.time);
+            return EXIT_INTERRUPTED;
+        }
+        0
+    })
+}
+
+/// The progress bar, as an observer.
+struct Progress {
+    bar: ProgressBar,
+    end: End,
+}
+
+impl Progress {
+    fn new(end: End, quiet: bool) -> Self {
+        let len = match end {
+            End::Time(_) => 1000,
+            End::Steps(k) => k,
+        };
+        let bar = if quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new(len)
+        };
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} [{elapsed_precise}<{eta}]")
+                .expect("valid template"),
+        );
+        Progress { bar, end }
+    }
+
+    fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+impl driver::Observer for Progress {
+    fn stepped(&mut self, s: &mut Solver, _sampled: bool) {
+        if s.step % 16 != 0 {
+            return;
+        }
+        match self.end {
+            End::Time(t) => self
+                .bar
+                .set_position((1000.0 * s.time / t).min(1000.0) as u64),
+            End::Steps(_) => self.bar.set_position(s.step),
+        }
+        self.bar.set_message(format!(
+            "step {} t={:.3}s KE={:.3e}J",
+            s.step, s.time, s.stats.kinetic_energy
+        ));
+    }
+}

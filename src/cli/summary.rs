@@ -1,0 +1,68 @@
+//! The JSON summary written by `--summary` (its schema is documented in README.md).
+
+use crate::driver::{Outcome, Series};
+use crate::scenario::Scenario;
+use crate::solver::{PHASE_NAMES, Solver};
+use serde_json::{Map, Value, json};
+
+/// Build the summary of a finished run.
+pub fn summary(
+    scenario: &Scenario,
+    solver: &Solver,
+    series: &Series,
+    outcome: &Outcome,
+    wall_time: f64,
+    threads: usize,
+) -> Value {
+    let st = &solver.search.settings;
+    let p = &solver.particles;
+    let mut phases = Map::new();
+    for (k, name) in PHASE_NAMES.iter().enumerate() {
+        phases.insert(name.to_string(), json!(solver.totals.0[k]));
+    }
+    let mut ser = Map::new();
+    ser.insert("time".into(), json!(series.time));
+    for (name, col) in series.names.iter().zip(&series.columns) {
+        ser.insert(name.clone(), json!(col));
+    }
+    let steps = solver.step.max(1) as f64;
+    let active_mean = series
+        .get("active")
+        .map(|a| a.iter().sum::<f64>() / a.len().max(1) as f64)
+        .unwrap_or(p.n_active as f64);
+    json!({
+        "scenario": scenario.name,
+        "config": scenario,
+        "method": st.method.name(),
+        "neighbors": st.neighbors,
+        "rcut": st.rcut,
+        "cell_factor": st.cell_factor,
+        "exact": st.exact,
+        "kernel": solver.params.kernel.name(),
+        "density_mode": solver.params.density.name(),
+        "spacing": solver.spacing,
+        "particles": {
+            "fluid": p.n_fluid,
+            "boundary": p.n_wall,
+            "active": p.n_active,
+            "retired": solver.retired,
+            "escaped": solver.escaped,
+        },
+        "steps": solver.step,
+        "sim_time": solver.time,
+        "wall_time": wall_time,
+        "threads": threads,
+        "steps_per_second": solver.step as f64 / wall_time.max(1e-12),
+        "particle_steps_per_second": active_mean * solver.step as f64 / solver.totals.total().max(1e-12),
+        "phases": phases,
+        "phases_per_step_ms": PHASE_NAMES.iter().enumerate().map(|(k, n)| (n.to_string(), json!(1e3 * solver.totals.0[k] / steps))).collect::<Map<_, _>>(),
+        "memory_bytes": solver.memory_bytes(),
+        "outcome": {
+            "completed": outcome.completed,
+            "interrupted": outcome.interrupted,
+            "blew_up": outcome.blew_up.as_ref().map(|b| b.to_string()),
+        },
+        "final": solver.stats,
+        "series": ser,
+    })
+}

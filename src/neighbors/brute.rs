@@ -1,0 +1,52 @@
+//! O(n²) reference searches, kept for tests: they define what the fast searches must return.
+
+use glam::Vec3A;
+
+/// For each point, the indices of all other points closer than `r`, sorted.
+pub fn rcut(points: &[Vec3A], r: f32) -> Vec<Vec<u32>> {
+    let r2 = r * r;
+    (0..points.len())
+        .map(|i| {
+            (0..points.len())
+                .filter(|&j| j != i && (points[i] - points[j]).length_squared() < r2)
+                .map(|j| j as u32)
+                .collect()
+        })
+        .collect()
+}
+
+/// For each point, its `n − 1` nearest other points (sorted by index) and its cut-off
+/// radius, the distance to the farthest of them (`n` counts the point itself).
+pub fn knn(points: &[Vec3A], n: usize) -> (Vec<Vec<u32>>, Vec<f32>) {
+    let m = n.saturating_sub(1);
+    let mut lists = Vec::with_capacity(points.len());
+    let mut cut = Vec::with_capacity(points.len());
+    for i in 0..points.len() {
+        let mut d: Vec<(f32, u32)> = (0..points.len())
+            .filter(|&j| j != i)
+            .map(|j| ((points[i] - points[j]).length_squared(), j as u32))
+            .collect();
+        d.sort_by(|a, b| a.0.total_cmp(&b.0));
+        d.truncate(m);
+        cut.push(d.last().map_or(0.0, |l| l.0.sqrt()));
+        let mut l: Vec<u32> = d.into_iter().map(|x| x.1).collect();
+        l.sort_unstable();
+        lists.push(l);
+    }
+    (lists, cut)
+}
+
+/// The symmetric interaction sets of the knn method: `{ j ≠ i : r_ij < max(c_i, c_j) }`.
+pub fn union(points: &[Vec3A], cutoff: &[f32]) -> Vec<Vec<u32>> {
+    (0..points.len())
+        .map(|i| {
+            (0..points.len())
+                .filter(|&j| {
+                    let m = cutoff[i].max(cutoff[j]);
+                    j != i && (points[i] - points[j]).length_squared() < m * m
+                })
+                .map(|j| j as u32)
+                .collect()
+        })
+        .collect()
+}

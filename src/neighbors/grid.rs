@@ -1,0 +1,323 @@
+//! The cubic cell structure of the paper ("collecting").
+//!
+//! Cells of edge `L` tile the computational box. Points are binned by a counting sort (no
+//! hash map): for every cell we keep where its points start in a cell-ordered array, so a
+//! cell's points are contiguous in memory and three cells adjacent along x form one
+//! contiguous run. Two groups of points share the grid: *dynamic* points (fluid), re-sorted
+//! every step, and *static* points (walls), sorted once whenever the grid changes.
+
+use glam::Vec3A;
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// Sentinel cell id for a point outside the grid.
+pub const OUTSIDE: u32 = u32::MAX;
+
+/// A uniform cell grid over an axis-aligned box.
+#[derive(Clone, Debug)]
+pub struct CellGrid {
+    lo: Vec3A,
+    cell: f32,
+    inv_cell: f32,
+    dims: [usize; 3],
+    /// `dyn_start[c]..dyn_start[c + 1]`: the dynamic points of cell `c` (cell-ordered index).
+    dyn_start: Vec<u32>,
+    /// Same for the static group; indices relative to the start of the static group.
+    static_start: Vec<u32>,
+    /// Scratch for the counting sort (cell id of each point), reused every step.
+    cell_ids: Vec<u32>,
+    /// Scratch: running bucket cursors of the counting sort.
+    cursor: Vec<u32>,
+}
+
+impl CellGrid {
+    /// A grid of cells of edge `cell` covering `[lo, hi]`.
+    pub fn new(lo: Vec3A, hi: Vec3A, cell: f32) -> Self {
+        let mut grid = CellGrid {
+            lo,
+            cell,
+            inv_cell: 1.0 / cell,
+            dims: [1; 3],
+            dyn_start: Vec::new(),
+            static_start: Vec::new(),
+            cell_ids: Vec::new(),
+            cursor: Vec::new(),
+        };
+        grid.reshape(lo, hi, cell);
+        grid
+    }
+
+    /// Change the box or the cell edge. Buffers are kept; the static group must be re-binned.
+    pub fn reshape(&mut self, lo: Vec3A, hi: Vec3A, cell: f32) {
+        let ext = (hi - lo).max(Vec3A::splat(cell));
+        self.lo = lo;
+        self.cell = cell;
+        self.inv_cell = 1.0 / cell;
+        let d = |e: f32| ((e / cell).ceil() as usize).max(1);
+        self.dims = [d(ext.x), d(ext.y), d(ext.z)];
+        let n = self.num_cells() + 1;
+        self.dyn_start.clear();
+        self.dyn_start.resize(n + 1, 0);
+        self.static_start.clear();
+        self.static_start.resize(n + 1, 0);
+    }
+
+    /// Cell edge `L`.
+    pub fn cell_edge(&self) -> f32 {
+        self.cell
+    }
+
+    /// Number of cells along x, y, z.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// Total number of cells.
+    pub fn num_cells(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    /// Integer cell coordinates of `p`, or `None` outside the grid.
+    #[inline]
+    pub fn coords(&self, p: Vec3A) -> Option<[usize; 3]> {
+        let f = (p - self.lo) * self.inv_cell;
+        if !(f.x >= 0.0 && f.y >= 0.0 && f.z >= 0.0) {
+            return None; // also rejects NaN
+        }
+        let c = [f.x as usize, f.y as usize, f.z as usize];
+        (c[0] < self.dims[0] && c[1] < self.dims[1] && c[2] < self.dims[2]).then_some(c)
+    }
+
+    /// Cell coordinates of `p`, clamped into the grid (for query points just outside).
+    #[inline]
+    pub fn coords_clamped(&self, p: Vec3A) -> [usize; 3] {
+        let f = ((p - self.lo) * self.inv_cell).max(Vec3A::ZERO);
+        [
+            (f.x as usize).min(self.dims[0] - 1),
+            (f.y as usize).min(self.dims[1] - 1),
+            (f.z as usize).min(self.dims[2] - 1),
+        ]
+    }
+
+    /// Linear id of a cell.
+    #[inline]
+    pub fn id(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    /// Lower corner of a cell.
+    #[inline]
+    pub fn cell_lo(&self, c: [usize; 3]) -> Vec3A {
+        self.lo + Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) * self.cell
+    }
+
+    #[inline]
+    fn cell_id_of(&self, p: Vec3A) -> u32 {
+        match self.coords(p) {
+            Some(c) => self.id(c) as u32,
+            None => OUTSIDE,
+        }
+    }
+
+    /// Bin the dynamic group by counting sort. Writes into `perm` the cell-ordered
+    /// permutation (`perm[k]` = old index of the point that goes to slot `k`), with the points
+    /// outside the grid last, and returns how many are inside. The caller reorders its arrays.
+    pub fn sort_dynamic(&mut self, pos: &[Vec3A], perm: &mut Vec<u32>) -> usize {
+        self.counting_sort(pos, Group::Dynamic, perm)
+    }
+
+    /// Bin the static group (walls); same contract as [`CellGrid::sort_dynamic`].
+    pub fn sort_static(&mut self, pos: &[Vec3A], perm: &mut Vec<u32>) -> usize {
+        self.counting_sort(pos, Group::Static, perm)
+    }
+
+    fn counting_sort(&mut self, pos: &[Vec3A], group: Group, perm: &mut Vec<u32>) -> usize {
+        let outside = self.num_cells() as u32;
+        let mut ids = std::mem::take(&mut self.cell_ids);
+        ids.resize(pos.len(), 0);
+        ids.par_iter_mut()
+            .zip(pos.par_iter())
+            .with_min_len(4096)
+            .for_each(|(id, &p)| {
+                let c = self.cell_id_of(p);
+                *id = if c == OUTSIDE { outside } else { c };
+            });
+        let start = match group {
+            Group::Dynamic => &mut self.dyn_start,
+            Group::Static => &mut self.static_start,
+        };
+        // One bucket per cell plus one for "outside": start has num_cells + 2 entries.
+        start.iter_mut().for_each(|s| *s = 0);
+        for &c in &ids {
+            start[c as usize + 1] += 1;
+        }
+        for k in 1..start.len() {
+            start[k] += start[k - 1];
+        }
+        // Stable scatter with a running cursor per bucket, so the order is deterministic.
+        self.cursor.clear();
+        self.cursor.extend_from_slice(&start[..start.len() - 1]);
+        perm.resize(pos.len(), 0);
+        for (i, &c) in ids.iter().enumerate() {
+            let slot = &mut self.cursor[c as usize];
+            perm[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+        let inside = start[outside as usize] as usize;
+        self.cell_ids = ids;
+        inside
+    }
+
+    /// Dynamic points of the cells `first..=last` (consecutive ids), as a cell-ordered range.
+    #[inline]
+    pub fn dyn_range(&self, first: usize, last: usize) -> Range<usize> {
+        self.dyn_start[first] as usize..self.dyn_start[last + 1] as usize
+    }
+
+    /// Static points of the cells `first..=last`, relative to the static group's start.
+    #[inline]
+    pub fn static_range(&self, first: usize, last: usize) -> Range<usize> {
+        self.static_start[first] as usize..self.static_start[last + 1] as usize
+    }
+
+    /// Number of dynamic points in cell `c`.
+    #[inline]
+    pub fn dyn_count(&self, c: usize) -> u32 {
+        self.dyn_start[c + 1] - self.dyn_start[c]
+    }
+
+    /// Number of static points in cell `c`.
+    #[inline]
+    pub fn static_count(&self, c: usize) -> u32 {
+        self.static_start[c + 1] - self.static_start[c]
+    }
+
+    /// Visit the x-runs of cells within Chebyshev distance `k` of cell `c`: for each (y, z)
+    /// row of the block, the first and last cell id of the run (consecutive in memory).
+    #[inline]
+    pub fn for_each_run(&self, c: [usize; 3], k: usize, mut f: impl FnMut(usize, usize)) {
+        let [nx, ny, nz] = self.dims;
+        let x0 = c[0].saturating_sub(k);
+        let x1 = (c[0] + k).min(nx - 1);
+        for z in c[2].saturating_sub(k)..=(c[2] + k).min(nz - 1) {
+            for y in c[1].saturating_sub(k)..=(c[1] + k).min(ny - 1) {
+                let row = nx * (y + ny * z);
+                f(row + x0, row + x1);
+            }
+        }
+    }
+
+    /// Visit the x-runs of the cells at Chebyshev distance exactly `k` from `c` (a shell).
+    pub fn for_each_shell_run(&self, c: [usize; 3], k: usize, mut f: impl FnMut(usize, usize)) {
+        if k == 0 {
+            let id = self.id(c);
+            f(id, id);
+            return;
+        }
+        let [nx, ny, nz] = self.dims;
+        let (cx, cy, cz) = (c[0] as isize, c[1] as isize, c[2] as isize);
+        let k = k as isize;
+        let inside = |v: isize, n: usize| v >= 0 && v < n as isize;
+        for z in cz - k..=cz + k {
+            if !inside(z, nz) {
+                continue;
+            }
+            for y in cy - k..=cy + k {
+                if !inside(y, ny) {
+                    continue;
+                }
+                let row = nx as isize * (y + ny as isize * z);
+                let on_face = (z - cz).abs() == k || (y - cy).abs() == k;
+                if on_face {
+                    let x0 = (cx - k).max(0);
+                    let x1 = (cx + k).min(nx as isize - 1);
+                    f((row + x0) as usize, (row + x1) as usize);
+                } else {
+                    for x in [cx - k, cx + k] {
+                        if inside(x, nx) {
+                            f((row + x) as usize, (row + x) as usize);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Smallest distance from `p` (inside cell `c`) to the outside of the block of cells
+    /// within Chebyshev distance `k`: every point farther than this lies outside the block.
+    /// Returns infinity when the block already covers the whole grid.
+    #[inline]
+    pub fn guaranteed_radius(&self, p: Vec3A, c: [usize; 3], k: usize) -> f32 {
+        let lo = self.cell_lo(c);
+        let mut g = f32::INFINITY;
+        for a in 0..3 {
+            if c[a] >= k {
+                g = g.min(p[a] - lo[a] + k as f32 * self.cell);
+            }
+            if c[a] + k < self.dims[a] - 1 {
+                g = g.min(lo[a] + (k + 1) as f32 * self.cell - p[a]);
+            }
+        }
+        g
+    }
+
+    /// Whether the block within distance `k` of `c` spans the whole grid.
+    pub fn block_covers_grid(&self, c: [usize; 3], k: usize) -> bool {
+        (0..3).all(|a| c[a] <= k && c[a] + k >= self.dims[a] - 1)
+    }
+
+    /// Squared distance from `p` to the box of cell `id`.
+    #[inline]
+    pub fn dist2_to_cell(&self, p: Vec3A, id: usize) -> f32 {
+        let nx = self.dims[0];
+        let ny = self.dims[1];
+        let c = [id % nx, (id / nx) % ny, id / (nx * ny)];
+        let lo = self.cell_lo(c);
+        let hi = lo + Vec3A::splat(self.cell);
+        let d = (lo - p).max(p - hi).max(Vec3A::ZERO);
+        d.length_squared()
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Group {
+    Dynamic,
+    Static,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counting_sort_groups_cells_and_puts_outside_last() {
+        let mut g = CellGrid::new(Vec3A::ZERO, Vec3A::splat(1.0), 0.25);
+        let pos = vec![
+            Vec3A::new(0.9, 0.9, 0.9),
+            Vec3A::new(0.1, 0.1, 0.1),
+            Vec3A::new(2.0, 0.0, 0.0),
+            Vec3A::new(0.15, 0.05, 0.2),
+        ];
+        let mut perm = Vec::new();
+        let inside = g.sort_dynamic(&pos, &mut perm);
+        assert_eq!(inside, 3);
+        assert_eq!(perm, vec![1, 3, 0, 2]);
+        assert_eq!(g.dyn_count(0), 2);
+        assert_eq!(g.dyn_count(g.id([3, 3, 3])), 1);
+    }
+
+    #[test]
+    fn shell_runs_cover_the_block_once() {
+        let g = CellGrid::new(Vec3A::ZERO, Vec3A::splat(1.0), 0.1);
+        let c = [1, 5, 8];
+        let mut block = Vec::new();
+        g.for_each_run(c, 2, |a, b| block.extend(a..=b));
+        let mut shells = Vec::new();
+        for k in 0..=2 {
+            g.for_each_shell_run(c, k, |a, b| shells.extend(a..=b));
+        }
+        block.sort();
+        shells.sort();
+        assert_eq!(block, shells);
+    }
+}

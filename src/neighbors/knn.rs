@@ -1,0 +1,263 @@
+//! Constant number of neighbours (methods B and C): the N nearest points from the 27 cells
+//! around a point, found by partial selection (`select_nth_unstable_by`, never a full sort).
+//! A point's cut-off radius is the distance to the farthest of its N.
+
+use super::lists::CHUNK_ROWS;
+use super::{CellGrid, KnnReport, Layout, NeighborLists, Rows};
+use glam::Vec3A;
+use rayon::prelude::*;
+
+/// The N−1 nearest *other* points of each dynamic row, `stride = N − 1` slots per row.
+#[derive(Clone, Debug, Default)]
+pub struct DirectedLists {
+    stride: usize,
+    indices: Vec<u32>,
+    lens: Vec<u32>,
+}
+
+impl DirectedLists {
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.lens.len()
+    }
+
+    /// The selected neighbours of row `r` (unordered; the point itself excluded).
+    pub fn row(&self, r: usize) -> &[u32] {
+        let s = r * self.stride.max(1);
+        &self.indices[s..s + self.lens[r] as usize]
+    }
+
+    /// Number of selected neighbours of row `r`, the point itself *not* counted.
+    #[inline]
+    pub fn row_len(&self, r: usize) -> usize {
+        self.lens[r] as usize
+    }
+
+    /// Bytes held, for memory reports.
+    pub fn bytes(&self) -> usize {
+        4 * (self.indices.capacity() + self.lens.capacity())
+    }
+}
+
+/// Per-chunk buffers kept between steps.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    candidates: Vec<Vec<(f32, u32)>>,
+    reports: Vec<KnnReport>,
+    cell_max: Vec<f32>,
+}
+
+/// Select, for every dynamic row, its N nearest points (itself included, so N−1 others)
+/// among the dynamic and static points of its 27 cells, and set its cut-off radius. With
+/// `exact`, rows whose N-th neighbour could lie outside the scanned block are widened ring
+/// by ring until the list is provably the true N nearest.
+#[allow(clippy::too_many_arguments)]
+pub fn select_nearest(
+    grid: &CellGrid,
+    pos: &[Vec3A],
+    layout: Layout,
+    n: usize,
+    exact: bool,
+    directed: &mut DirectedLists,
+    cutoff: &mut [f32],
+    scratch: &mut Scratch,
+) -> KnnReport {
+    let rows = layout.n_dynamic;
+    let m = n.saturating_sub(1); // others wanted
+    let sa = m.max(1);
+    let n_chunks = rows.div_ceil(CHUNK_ROWS);
+    directed.stride = m;
+    directed.indices.resize(n_chunks * CHUNK_ROWS * sa, 0);
+    directed.lens.resize(rows, 0);
+    if scratch.candidates.len() < n_chunks {
+        scratch.candidates.resize_with(n_chunks, Vec::new);
+    }
+    scratch.reports.clear();
+    scratch.reports.resize(n_chunks, KnnReport::default());
+    let cell = grid.cell_edge();
+    let floor = 1e-3 * cell;
+
+    directed
+        .indices
+        .par_chunks_mut(CHUNK_ROWS * sa)
+        .zip(directed.lens.par_chunks_mut(CHUNK_ROWS))
+        .zip(cutoff.par_chunks_mut(CHUNK_ROWS))
+        .zip(scratch.candidates[..n_chunks].par_iter_mut())
+        .zip(scratch.reports.par_iter_mut())
+        .enumerate()
+        .for_each(|(chunk, ((((idx, lens), cut), cand), rep))| {
+            for (k, len) in lens.iter_mut().enumerate() {
+                let i = chunk * CHUNK_ROWS + k;
+                let x = pos[i];
+                let c = grid.coords_clamped(x);
+                cand.clear();
+                grid.for_each_run(c, 1, |a, b| gather(grid, pos, layout, a, b, x, i, cand));
+                let mut ring = 1;
+                let rc2 = loop {
+                    let rc2 = select(cand, m);
+                    if ring == 1 {
+                        rep.fewer_than_n += (cand.len() < m) as usize;
+                        rep.beyond_cell += (rc2 > cell * cell) as usize;
+                    }
+                    if !exact
+                        || grid.block_covers_grid(c, ring)
+                        || (cand.len() >= m && rc2.sqrt() <= grid.guaranteed_radius(x, c, ring))
+                    {
+                        break rc2;
+                    }
+                    if ring == 1 {
+                        rep.widened += 1;
+                    }
+                    ring += 1;
+                    grid.for_each_shell_run(c, ring, |a, b| {
+                        gather(grid, pos, layout, a, b, x, i, cand)
+                    });
+                };
+                let take = cand.len().min(m);
+                let slot = &mut idx[k * sa..k * sa + take];
+                for (s, &(_, j)) in slot.iter_mut().zip(cand[..take].iter()) {
+                    *s = j;
+                }
+                *len = take as u32;
+                let rc = rc2.sqrt().max(floor);
+                cut[k] = rc;
+                rep.max_cutoff_bits = rep.max_cutoff_bits.max(rc.to_bits());
+            }
+        });
+    scratch
+        .reports
+        .iter()
+        .fold(KnnReport::default(), |acc, r| KnnReport {
+            fewer_than_n: acc.fewer_than_n + r.fewer_than_n,
+            beyond_cell: acc.beyond_cell + r.beyond_cell,
+            widened: acc.widened + r.widened,
+            max_cutoff_bits: acc.max_cutoff_bits.max(r.max_cutoff_bits),
+        })
+}
+
+/// Append the points of cells `a..=b` (dynamic and static), except `skip`, as candidates.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn gather(
+    grid: &CellGrid,
+    pos: &[Vec3A],
+    layout: Layout,
+    a: usize,
+    b: usize,
+    x: Vec3A,
+    skip: usize,
+    cand: &mut Vec<(f32, u32)>,
+) {
+    let r = grid.dyn_range(a, b);
+    for j in r {
+        if j != skip {
+            cand.push(((x - pos[j]).length_squared(), j as u32));
+        }
+    }
+    let r = grid.static_range(a, b);
+    let off = layout.static_offset;
+    for j in off + r.start..off + r.end {
+        cand.push(((x - pos[j]).length_squared(), j as u32));
+    }
+}
+
+/// Partition `cand` so that its first `m` entries are the `m` nearest; return the squared
+/// distance of the farthest of them (of all candidates when there are no more than `m`).
+#[inline]
+fn select(cand: &mut [(f32, u32)], m: usize) -> f32 {
+    if m == 0 {
+        return 0.0;
+    }
+    if cand.len() <= m {
+        return cand.iter().fold(0.0, |acc, c| acc.max(c.0));
+    }
+    cand.select_nth_unstable_by(m - 1, |p, q| p.0.total_cmp(&q.0));
+    cand[m - 1].0
+}
+
+/// Fill `lists` with the symmetric interaction set `{ j : r_ij < max(rcut_i, rcut_j) }`.
+/// With `rings == 1` (the paper's 27 cells) this is exactly the union of both directions of
+/// the N-nearest relation; with more rings (the `exact` option) cells that no cut-off can
+/// reach are skipped.
+#[allow(clippy::too_many_arguments)]
+pub fn union_lists(
+    grid: &CellGrid,
+    pos: &[Vec3A],
+    layout: Layout,
+    rows: Rows<'_>,
+    cutoff: &[f32],
+    rings: usize,
+    scratch: &mut Scratch,
+    lists: &mut NeighborLists,
+) {
+    let static_cut = if layout.n_static > 0 {
+        cutoff[layout.static_offset]
+    } else {
+        0.0
+    };
+    if rings > 1 {
+        scratch.cell_max.resize(grid.num_cells(), 0.0);
+        scratch
+            .cell_max
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(id, m)| {
+                let r = grid.dyn_range(id, id);
+                let d = cutoff[r].iter().fold(0.0_f32, |a, &c| a.max(c));
+                *m = if grid.static_count(id) > 0 {
+                    d.max(static_cut)
+                } else {
+                    d
+                };
+            });
+    }
+    let cell_max = &scratch.cell_max;
+    lists.build(rows.len(), |row, out| {
+        let (i, is_static) = rows.point(row);
+        let x = pos[i];
+        let ci = cutoff[i];
+        let c = grid.coords_clamped(x);
+        let mut scan = |a: usize, b: usize| {
+            let r = grid.dyn_range(a, b);
+            push_union(pos, cutoff, r.start, r.end, x, ci, i, out);
+            if !is_static {
+                let r = grid.static_range(a, b);
+                let off = layout.static_offset;
+                push_union(pos, cutoff, off + r.start, off + r.end, x, ci, i, out);
+            }
+        };
+        if rings == 1 {
+            grid.for_each_run(c, 1, scan);
+        } else {
+            grid.for_each_run(c, rings, |a, b| {
+                for id in a..=b {
+                    let reach = ci.max(cell_max[id]);
+                    if grid.dist2_to_cell(x, id) < reach * reach {
+                        scan(id, id);
+                    }
+                }
+            });
+        }
+    });
+}
+
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn push_union(
+    pos: &[Vec3A],
+    cutoff: &[f32],
+    start: usize,
+    end: usize,
+    x: Vec3A,
+    ci: f32,
+    skip: usize,
+    out: &mut Vec<u32>,
+) {
+    for j in start..end {
+        let m = ci.max(cutoff[j]);
+        if (x - pos[j]).length_squared() < m * m && j != skip {
+            out.push(j as u32);
+        }
+    }
+}

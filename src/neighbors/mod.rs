@@ -1,0 +1,313 @@
+//! Neighbour search: the cell structure ("collecting") and the two methods of the paper
+//! ("neighbors"): constant cut-off radius (`rcut`) and constant number of neighbours (`knn`).
+//!
+//! The search knows nothing of SPH. It sees points in a cell-ordered array made of two
+//! groups (dynamic = fluid, static = walls, see [`Layout`]) and fills, for each query row,
+//! the list of *interaction partners*: for `rcut` the points with `r_ij < rcut`, for `knn`
+//! the points with `r_ij < max(rcut_i, rcut_j)`, which is exactly the union of "j is among
+//! the N nearest of i" and "i is among the N nearest of j". That union is what makes the
+//! symmetrised kernel of eq. (1) conserve momentum although the N-nearest lists are not
+//! symmetric (paper §3.1).
+
+pub mod brute;
+pub mod cloud;
+pub mod grid;
+pub mod knn;
+pub mod lists;
+pub mod rcut;
+
+use glam::Vec3A;
+use serde::{Deserialize, Serialize};
+use std::f32::consts::PI;
+
+pub use grid::CellGrid;
+pub use lists::NeighborLists;
+
+/// Which neighbour-search method is used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Constant cut-off radius (paper's method A).
+    #[default]
+    Rcut,
+    /// Constant number of neighbours (paper's methods B and C, by `cell_factor`).
+    Knn,
+}
+
+impl Method {
+    /// Name used in files, flags and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Rcut => "rcut",
+            Method::Knn => "knn",
+        }
+    }
+}
+
+/// The neighbour settings of a run. `neighbors` counts the particle itself, as in eq. (2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NeighborSettings {
+    /// The method.
+    pub method: Method,
+    /// N, the number of neighbours in `knn` mode (the particle itself included).
+    pub neighbors: usize,
+    /// The constant cut-off radius of `rcut` mode (m).
+    pub rcut: f32,
+    /// Cell edge as a multiple of `rcut` (rcut mode) or of `rN` (knn mode, eq. 2).
+    pub cell_factor: f32,
+    /// knn only: widen the search where needed so lists equal the true N nearest.
+    pub exact: bool,
+}
+
+/// The radius of a sphere holding `n` particle volumes: `4/3·π·r³ = N·V` (paper eq. 2).
+pub fn radius_for_count(n: usize, particle_volume: f32) -> f32 {
+    (3.0 * n as f32 * particle_volume / (4.0 * PI)).cbrt()
+}
+
+/// Inverse of eq. (2): how many particle volumes fit in a sphere of radius `r`.
+pub fn count_for_radius(r: f32, particle_volume: f32) -> f32 {
+    4.0 / 3.0 * PI * r * r * r / particle_volume
+}
+
+impl NeighborSettings {
+    /// `rN` of eq. (2) for this N.
+    pub fn r_n(&self, particle_volume: f32) -> f32 {
+        radius_for_count(self.neighbors, particle_volume)
+    }
+
+    /// Cell edge L: `cell_factor·rcut` for rcut, `cell_factor·rN` for knn.
+    pub fn cell_edge(&self, particle_volume: f32) -> f32 {
+        match self.method {
+            Method::Rcut => self.cell_factor * self.rcut,
+            Method::Knn => self.cell_factor * self.r_n(particle_volume),
+        }
+    }
+
+    /// Cut-off radius given to static (wall) points, which do not select neighbours
+    /// themselves: the constant rcut, or rN in knn mode.
+    pub fn static_cutoff(&self, particle_volume: f32) -> f32 {
+        match self.method {
+            Method::Rcut => self.rcut,
+            Method::Knn => self.r_n(particle_volume),
+        }
+    }
+}
+
+/// Where the two groups of points live in the position array.
+#[derive(Clone, Copy, Debug)]
+pub struct Layout {
+    /// Dynamic points inside the grid occupy `0..n_dynamic` (cell-ordered).
+    pub n_dynamic: usize,
+    /// Static points occupy `static_offset..static_offset + n_static` (cell-ordered).
+    pub static_offset: usize,
+    /// Number of static points.
+    pub n_static: usize,
+}
+
+/// The query rows: every dynamic point, then the listed static points. Dynamic rows get
+/// dynamic and static partners; static rows (walls) get dynamic partners only.
+#[derive(Clone, Copy, Debug)]
+pub struct Rows<'a> {
+    /// Rows `0..dynamic` are the dynamic points `0..dynamic`.
+    pub dynamic: usize,
+    /// Rows `dynamic..` are these static points (absolute indices).
+    pub statics: &'a [u32],
+}
+
+impl Rows<'_> {
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.dynamic + self.statics.len()
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Point index of row `r`, and whether the row is a static point.
+    #[inline]
+    pub fn point(&self, r: usize) -> (usize, bool) {
+        if r < self.dynamic {
+            (r, false)
+        } else {
+            (self.statics[r - self.dynamic] as usize, true)
+        }
+    }
+}
+
+/// What the `knn` search reports every step (paper §3.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct KnnReport {
+    /// Dynamic points with fewer than N candidates in their 27 cells.
+    pub fewer_than_n: usize,
+    /// Dynamic points whose N-th neighbour is farther than the cell edge L, so that their
+    /// list may differ from the true N nearest.
+    pub beyond_cell: usize,
+    /// Dynamic points for which the `exact` option widened the search.
+    pub widened: usize,
+    /// Largest cut-off radius found.
+    pub max_cutoff_bits: u32,
+}
+
+impl KnnReport {
+    /// Largest cut-off radius found among the dynamic points.
+    pub fn max_cutoff(&self) -> f32 {
+        f32::from_bits(self.max_cutoff_bits)
+    }
+}
+
+/// Both methods behind one interface, with every buffer kept between steps.
+#[derive(Clone, Debug)]
+pub struct NeighborSearch {
+    /// Current settings (may change between steps).
+    pub settings: NeighborSettings,
+    /// The cell grid ("collecting").
+    pub grid: CellGrid,
+    /// Interaction partners of each row (symmetric pair set).
+    pub interactions: NeighborLists,
+    /// knn only: the N−1 nearest other points of each row, `stride = N−1` entries per row.
+    pub directed: knn::DirectedLists,
+    /// knn only: inexactness counts of the last search.
+    pub report: KnnReport,
+    active_static: Vec<u32>,
+    knn_scratch: knn::Scratch,
+}
+
+impl NeighborSearch {
+    /// A search over the box `[lo, hi]` with the given settings.
+    pub fn new(settings: NeighborSettings, lo: Vec3A, hi: Vec3A, particle_volume: f32) -> Self {
+        let grid = CellGrid::new(lo, hi, settings.cell_edge(particle_volume));
+        NeighborSearch {
+            settings,
+            grid,
+            interactions: NeighborLists::default(),
+            directed: knn::DirectedLists::default(),
+            report: KnnReport::default(),
+            active_static: Vec::new(),
+            knn_scratch: knn::Scratch::default(),
+        }
+    }
+
+    /// Rings of cells around a point's cell that the rcut search must scan: 1 (27 cells)
+    /// when `L ≥ rcut`, more for smaller cells.
+    pub fn rcut_rings(&self) -> usize {
+        rings_for(self.settings.rcut, self.grid.cell_edge())
+    }
+
+    /// Find the interaction partners of every row: the `layout.n_dynamic` dynamic points,
+    /// then the static points within reach of a dynamic one (see [`Self::active_static`]).
+    /// `cutoff` (indexed like `pos`) receives each dynamic point's cut-off radius; its static
+    /// part must hold [`NeighborSettings::static_cutoff`].
+    pub fn find(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) {
+        let n_dyn = layout.n_dynamic;
+        match self.settings.method {
+            Method::Rcut => {
+                let rcut = self.settings.rcut;
+                let rings = self.rcut_rings();
+                cutoff[..n_dyn].iter_mut().for_each(|c| *c = rcut);
+                self.report = KnnReport::default();
+                self.mark_active_static(layout, rings);
+                let rows = Rows {
+                    dynamic: n_dyn,
+                    statics: &self.active_static,
+                };
+                rcut::fixed_radius(
+                    &self.grid,
+                    pos,
+                    layout,
+                    rows,
+                    rcut,
+                    rings,
+                    &mut self.interactions,
+                );
+            }
+            Method::Knn => {
+                self.report = knn::select_nearest(
+                    &self.grid,
+                    pos,
+                    layout,
+                    self.settings.neighbors,
+                    self.settings.exact,
+                    &mut self.directed,
+                    &mut cutoff[..n_dyn],
+                    &mut self.knn_scratch,
+                );
+                let static_cut = if layout.n_static > 0 {
+                    cutoff[layout.static_offset]
+                } else {
+                    0.0
+                };
+                let rings = self.union_rings(static_cut);
+                self.mark_active_static(layout, rings);
+                let rows = Rows {
+                    dynamic: n_dyn,
+                    statics: &self.active_static,
+                };
+                knn::union_lists(
+                    &self.grid,
+                    pos,
+                    layout,
+                    rows,
+                    cutoff,
+                    rings,
+                    &mut self.knn_scratch,
+                    &mut self.interactions,
+                );
+            }
+        }
+    }
+
+    /// Static points that have a dynamic point within `rings` cells: the only walls that
+    /// need a neighbour list (and, in the solver, a pressure). Others are skipped.
+    pub fn active_static(&self) -> &[u32] {
+        &self.active_static
+    }
+
+    fn mark_active_static(&mut self, layout: Layout, rings: usize) {
+        self.active_static.clear();
+        if layout.n_static == 0 {
+            return;
+        }
+        let g = &self.grid;
+        let [nx, ny, nz] = g.dims();
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let id = g.id([x, y, z]);
+                    if g.static_count(id) == 0 {
+                        continue;
+                    }
+                    let mut near_fluid = false;
+                    g.for_each_run([x, y, z], rings, |a, b| {
+                        near_fluid |= !g.dyn_range(a, b).is_empty();
+                    });
+                    if near_fluid {
+                        let r = g.static_range(id, id);
+                        self.active_static.extend(
+                            (r.start + layout.static_offset) as u32
+                                ..(r.end + layout.static_offset) as u32,
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Rings a `knn` union pass scans: 1 unless `exact` found cut-offs beyond one cell.
+    pub fn union_rings(&self, static_cutoff: f32) -> usize {
+        if self.settings.exact {
+            rings_for(
+                self.report.max_cutoff().max(static_cutoff),
+                self.grid.cell_edge(),
+            )
+        } else {
+            1
+        }
+    }
+}
+
+/// Rings of cells of edge `cell` needed to reach a radius `r`.
+pub fn rings_for(r: f32, cell: f32) -> usize {
+    ((r / cell) * (1.0 - 1e-6)).ceil().max(1.0) as usize
+}

@@ -1,0 +1,177 @@
+//! Turning a scenario into particles: fluid blocks on a lattice of spacing dx, and walls of
+//! fixed boundary particles continuing that lattice outside the tank, minus the openings.
+
+use super::{Initial, Scenario};
+use crate::sph::eos;
+use glam::Vec3A;
+use std::collections::HashSet;
+
+/// The initial particles and the geometry a solver needs.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// Fluid positions.
+    pub fluid_pos: Vec<Vec3A>,
+    /// Fluid initial densities.
+    pub fluid_rho: Vec<f32>,
+    /// Fluid initial velocities.
+    pub fluid_vel: Vec<Vec3A>,
+    /// Wall particle positions.
+    pub wall_pos: Vec<Vec3A>,
+    /// Tank interior, dimensions rounded to whole spacings.
+    pub tank_min: Vec3A,
+    /// Upper corner of the tank interior.
+    pub tank_max: Vec3A,
+    /// Computational box (particles leaving it are retired).
+    pub domain_lo: Vec3A,
+    /// Upper corner of the computational box.
+    pub domain_hi: Vec3A,
+    /// Wall layers used.
+    pub layers: usize,
+    /// Height of the highest fluid block's top above the tank floor (m).
+    pub fluid_height: f32,
+}
+
+/// Wall layers needed for a full support: the larger of rcut and rN, with room for the
+/// longer reach of knn particles near the surface.
+pub fn wall_layers(s: &Scenario) -> usize {
+    if s.tank.layers > 0 {
+        return s.tank.layers;
+    }
+    let r_n = crate::neighbors::radius_for_count(s.neighbors.count, s.particle_volume());
+    let reach = 1.3 * s.resolved_rcut().max(r_n);
+    ((reach / s.spacing).ceil() as usize).clamp(1, 16)
+}
+
+fn cells(len: f32, dx: f32) -> i64 {
+    ((len / dx).round() as i64).max(1)
+}
+
+/// Rough particle count of a scenario (fluid plus walls), for up-front memory checks.
+pub fn estimate_particles(s: &Scenario) -> f64 {
+    let dx = s.spacing as f64;
+    let fluid: f64 = s
+        .blocks
+        .iter()
+        .map(|b| {
+            (0..3)
+                .map(|a| ((b.max[a] - b.min[a]) as f64 / dx).max(0.0))
+                .product::<f64>()
+        })
+        .sum();
+    let l = wall_layers(s) as f64;
+    let box_cells: Vec<f64> = (0..3)
+        .map(|a| ((s.tank.max[a] - s.tank.min[a]) as f64 / dx).max(0.0))
+        .collect();
+    let outer: f64 = box_cells.iter().map(|c| c + 2.0 * l).product();
+    let inner: f64 = box_cells.iter().product();
+    fluid + if s.tank.walls { outer - inner } else { 0.0 }
+}
+
+/// Build the particles of a (validated) scenario.
+pub fn build(s: &Scenario) -> Scene {
+    let dx = s.spacing;
+    let tmin = Vec3A::from(s.tank.min);
+    let n = [0, 1, 2].map(|a| cells(s.tank.max[a] - s.tank.min[a], dx));
+    let tmax = tmin + Vec3A::new(n[0] as f32, n[1] as f32, n[2] as f32) * dx;
+    let at = |i: i64, j: i64, k: i64| tmin + (Vec3A::new(i as f32, j as f32, k as f32) + 0.5) * dx;
+    let layers = wall_layers(s);
+    let l = layers as i64;
+
+    // Fluid: lattice sites of the tank whose centres lie in a block; overlaps count once.
+    let mut taken = HashSet::new();
+    let mut fluid_pos = Vec::new();
+    let mut fluid_top = Vec::new();
+    let mut fluid_height = 0.0_f32;
+    for b in &s.blocks {
+        let lo =
+            [0, 1, 2].map(|a| (((b.min[a] - s.tank.min[a]) / dx).round() as i64).clamp(0, n[a]));
+        let hi =
+            [0, 1, 2].map(|a| (((b.max[a] - s.tank.min[a]) / dx).round() as i64).clamp(0, n[a]));
+        let top = tmin.z + hi[2] as f32 * dx;
+        fluid_height = fluid_height.max(top - tmin.z);
+        for k in lo[2]..hi[2] {
+            for j in lo[1]..hi[1] {
+                for i in lo[0]..hi[0] {
+                    if taken.insert((i, j, k)) {
+                        fluid_pos.push(at(i, j, k));
+                        fluid_top.push(top);
+                    }
+                }
+            }
+        }
+    }
+    let g = Vec3A::from(s.gravity).length();
+    let b = eos::stiffness(s.fluid.density, s.fluid.speed_of_sound);
+    let fluid_rho = fluid_pos
+        .iter()
+        .zip(&fluid_top)
+        .map(|(p, &top)| match s.fluid.initial {
+            Initial::Hydrostatic => eos::density(
+                s.fluid.density * g * (top - p.z).max(0.0),
+                s.fluid.density,
+                b,
+            ),
+            Initial::Uniform => s.fluid.density,
+        })
+        .collect();
+    let fluid_vel = vec![Vec3A::from(s.fluid.velocity); fluid_pos.len()];
+
+    // Walls: the lattice continued `layers` sites beyond each face, minus the openings.
+    let mut wall_pos = Vec::new();
+    if s.tank.walls {
+        let ztop = if s.tank.lid { n[2] + l } else { n[2] };
+        for k in -l..ztop {
+            for j in -l..n[1] + l {
+                for i in -l..n[0] + l {
+                    let idx = [i, j, k];
+                    let outside = (0..3).any(|a| idx[a] < 0 || idx[a] >= n[a]);
+                    if !outside {
+                        continue;
+                    }
+                    let p = at(i, j, k);
+                    if !in_opening(s, p, tmin, tmax) {
+                        wall_pos.push(p);
+                    }
+                }
+            }
+        }
+    }
+
+    let wall = layers as f32 * dx;
+    let (domain_lo, domain_hi) = match &s.domain {
+        Some(d) => (Vec3A::from(d.min), Vec3A::from(d.max)),
+        None => {
+            let mut hi = tmax + Vec3A::splat(wall);
+            if !s.tank.lid {
+                hi.z = tmax.z + 0.5 * (tmax.z - tmin.z);
+            }
+            (tmin - Vec3A::splat(wall), hi)
+        }
+    };
+    Scene {
+        fluid_pos,
+        fluid_rho,
+        fluid_vel,
+        wall_pos,
+        tank_min: tmin,
+        tank_max: tmax,
+        domain_lo,
+        domain_hi,
+        layers,
+        fluid_height,
+    }
+}
+
+/// Whether a wall site at `p` falls inside one of the openings.
+fn in_opening(s: &Scenario, p: Vec3A, tmin: Vec3A, tmax: Vec3A) -> bool {
+    s.tank.openings.iter().any(|o| {
+        let (axis, high) = o.wall.axis();
+        let beyond = if high {
+            p[axis] > tmax[axis]
+        } else {
+            p[axis] < tmin[axis]
+        };
+        let [u, v] = o.wall.plane_axes();
+        beyond && p[u] > o.min[0] && p[u] < o.max[0] && p[v] > o.min[1] && p[v] < o.max[1]
+    })
+}

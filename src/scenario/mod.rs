@@ -1,0 +1,365 @@
+//! Scenario files (`scenarios/*.toml`): the tank and its openings, fluid blocks, fluid
+//! constants, neighbour settings, SPH options, time control and probes. Unknown keys are
+//! rejected; every value is checked before a run starts (see [`validate`]).
+
+pub mod build;
+pub mod error;
+pub mod load;
+pub mod validate;
+
+use crate::neighbors::Method;
+use crate::sph::{DensityMode, KernelKind};
+use serde::{Deserialize, Serialize};
+
+pub use error::ScenarioError;
+pub use load::{apply_override, load};
+
+/// A whole scenario.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, used in output file names.
+    pub name: String,
+    /// One line for humans.
+    #[serde(default)]
+    pub description: String,
+    /// Particle spacing dx (m); particle volume is dx³.
+    pub spacing: f32,
+    /// Gravity vector (m/s²), z up.
+    #[serde(default = "default_gravity")]
+    pub gravity: [f32; 3],
+    /// The tank.
+    pub tank: Tank,
+    /// Computational box; particles that leave it are retired. Default: the tank and its
+    /// walls, with headroom above an open tank.
+    #[serde(default)]
+    pub domain: Option<BoxSpec>,
+    /// Fluid properties.
+    #[serde(default)]
+    pub fluid: Fluid,
+    /// Fluid blocks filled with particles on the lattice of spacing dx.
+    #[serde(default)]
+    pub blocks: Vec<BoxSpec>,
+    /// Neighbour search settings.
+    #[serde(default)]
+    pub neighbors: Neighbors,
+    /// SPH options.
+    #[serde(default)]
+    pub sph: Sph,
+    /// Time control.
+    pub time: Time,
+    /// Output sampling.
+    #[serde(default)]
+    pub output: Output,
+    /// Probes recorded over time.
+    #[serde(default)]
+    pub probes: Vec<Probe>,
+}
+
+fn default_gravity() -> [f32; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+/// An axis-aligned box.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BoxSpec {
+    /// Lower corner (m).
+    pub min: [f32; 3],
+    /// Upper corner (m).
+    pub max: [f32; 3],
+}
+
+/// The tank: the interior box, whether it has a lid, wall thickness and openings.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Tank {
+    /// Interior lower corner (m).
+    pub min: [f32; 3],
+    /// Interior upper corner (m); dimensions are rounded to whole spacings.
+    pub max: [f32; 3],
+    /// Whether the top is closed.
+    #[serde(default)]
+    pub lid: bool,
+    /// Layers of wall particles; 0 = enough for a full kernel support.
+    #[serde(default)]
+    pub layers: usize,
+    /// Rectangular openings in the side walls or floor.
+    #[serde(default)]
+    pub openings: Vec<Opening>,
+    /// Set false for a scene with no walls at all (a free blob).
+    #[serde(default = "yes")]
+    pub walls: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Which wall of the tank.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum Wall {
+    /// The wall at `min.x`.
+    #[serde(rename = "x-")]
+    XMin,
+    /// The wall at `max.x`.
+    #[serde(rename = "x+")]
+    XMax,
+    /// The wall at `min.y`.
+    #[serde(rename = "y-")]
+    YMin,
+    /// The wall at `max.y`.
+    #[serde(rename = "y+")]
+    YMax,
+    /// The floor.
+    #[serde(rename = "z-")]
+    ZMin,
+}
+
+impl Wall {
+    /// Normal axis (0, 1, 2) and whether the wall is on the high side.
+    pub fn axis(self) -> (usize, bool) {
+        match self {
+            Wall::XMin => (0, false),
+            Wall::XMax => (0, true),
+            Wall::YMin => (1, false),
+            Wall::YMax => (1, true),
+            Wall::ZMin => (2, false),
+        }
+    }
+
+    /// The two in-plane axes, in x, y, z order.
+    pub fn plane_axes(self) -> [usize; 2] {
+        match self.axis().0 {
+            0 => [1, 2],
+            1 => [0, 2],
+            _ => [0, 1],
+        }
+    }
+}
+
+/// A rectangular gap in a wall, in the wall's in-plane coordinates (the other two axes,
+/// in x, y, z order; e.g. y and z for `x+`).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Opening {
+    /// The wall.
+    pub wall: Wall,
+    /// Lower corner in the wall plane (m).
+    pub min: [f32; 2],
+    /// Upper corner in the wall plane (m).
+    pub max: [f32; 2],
+}
+
+/// How the fluid starts.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Initial {
+    /// Densities in hydrostatic balance with each block's own top (the default).
+    #[default]
+    Hydrostatic,
+    /// All densities equal ρ0.
+    Uniform,
+}
+
+/// Fluid constants.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Fluid {
+    /// Rest density ρ0 (kg/m³).
+    pub density: f32,
+    /// Speed of sound c (m/s); the paper uses 15 instead of 1500.
+    pub speed_of_sound: f32,
+    /// Monaghan artificial viscosity α.
+    pub alpha: f32,
+    /// Kinematic viscosity ν (m²/s) for laminar viscosity; 0 = off.
+    pub viscosity: f32,
+    /// Initial density field.
+    pub initial: Initial,
+    /// Initial velocity (m/s).
+    pub velocity: [f32; 3],
+}
+
+impl Default for Fluid {
+    fn default() -> Self {
+        Fluid {
+            density: 1000.0,
+            speed_of_sound: 15.0,
+            alpha: 0.02,
+            viscosity: 0.0,
+            initial: Initial::Hydrostatic,
+            velocity: [0.0; 3],
+        }
+    }
+}
+
+/// Neighbour search settings.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Neighbors {
+    /// `rcut` or `knn`.
+    pub method: Method,
+    /// N for knn (the particle itself counted); also sets rcut when `rcut` is absent.
+    pub count: usize,
+    /// Constant cut-off radius (m); absent = matched to `count` by eq. (2).
+    pub rcut: Option<f32>,
+    /// Cell edge as a multiple of rcut (rcut) or rN (knn).
+    pub cell_factor: f32,
+    /// knn: widen the search so lists equal the true N nearest.
+    pub exact: bool,
+}
+
+impl Default for Neighbors {
+    fn default() -> Self {
+        Neighbors {
+            method: Method::Rcut,
+            count: 35,
+            rcut: None,
+            cell_factor: 1.0,
+            exact: false,
+        }
+    }
+}
+
+/// SPH options.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sph {
+    /// Kernel.
+    pub kernel: KernelKind,
+    /// Density by continuity (default) or summation.
+    pub density: DensityMode,
+    /// δ-SPH density diffusion on or off.
+    pub density_diffusion: bool,
+    /// δ of the density diffusion.
+    pub delta: f32,
+}
+
+impl Default for Sph {
+    fn default() -> Self {
+        Sph {
+            kernel: KernelKind::Cubic,
+            density: DensityMode::Continuity,
+            density_diffusion: true,
+            delta: 0.1,
+        }
+    }
+}
+
+/// Time control.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// End time (s).
+    pub end: f64,
+    /// CFL number of the adaptive step.
+    #[serde(default = "default_cfl")]
+    pub cfl: f32,
+    /// Fixed time step (s); absent = adaptive.
+    #[serde(default)]
+    pub dt: Option<f32>,
+}
+
+fn default_cfl() -> f32 {
+    0.2
+}
+
+/// Output sampling of the time series.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Output {
+    /// Interval (s) between samples of the summary's time series and probes; 0 = every step.
+    pub sample_interval: f64,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output {
+            sample_interval: 0.0,
+        }
+    }
+}
+
+/// Coordinate axis of a probe.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    /// x
+    X,
+    /// y
+    Y,
+    /// z
+    Z,
+}
+
+impl Axis {
+    /// 0, 1 or 2.
+    pub fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
+}
+
+/// A quantity recorded over time.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Probe {
+    /// Position of the surge front along `axis`, measured from `origin` (m); robust to
+    /// stray droplets (the front is the end of the contiguous body of fluid).
+    SurgeFront {
+        /// Series name.
+        name: String,
+        /// Direction of travel.
+        axis: Axis,
+        /// Coordinate the distance is measured from (e.g. the back wall).
+        origin: f32,
+    },
+    /// Height of the water column above the floor at a horizontal point (m).
+    WaterHeight {
+        /// Series name.
+        name: String,
+        /// x and y of the point.
+        at: [f32; 2],
+    },
+    /// Pressure at a point (Pa), kernel-interpolated from the fluid.
+    Pressure {
+        /// Series name.
+        name: String,
+        /// The point.
+        at: [f32; 3],
+    },
+    /// Cumulative number of particles that left through the openings.
+    Outflow {
+        /// Series name.
+        name: String,
+    },
+}
+
+impl Probe {
+    /// The series name.
+    pub fn name(&self) -> &str {
+        match self {
+            Probe::SurgeFront { name, .. }
+            | Probe::WaterHeight { name, .. }
+            | Probe::Pressure { name, .. }
+            | Probe::Outflow { name } => name,
+        }
+    }
+}
+
+impl Scenario {
+    /// The constant cut-off radius: as given, or matched to N by eq. (2).
+    pub fn resolved_rcut(&self) -> f32 {
+        self.neighbors.rcut.unwrap_or_else(|| {
+            crate::neighbors::radius_for_count(self.neighbors.count, self.particle_volume())
+        })
+    }
+
+    /// Particle volume dx³.
+    pub fn particle_volume(&self) -> f32 {
+        self.spacing * self.spacing * self.spacing
+    }
+}

@@ -1,0 +1,260 @@
+//! Checks on a parsed scenario: every value in range, fluid inside the tank, probes
+//! well-formed. Each failure names the key and what is expected.
+
+use super::{Probe, Scenario};
+
+type Check = Result<(), (String, String)>;
+
+fn fail(key: &str, msg: impl Into<String>) -> Check {
+    Err((key.to_string(), msg.into()))
+}
+
+fn positive(key: &str, v: f64) -> Check {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        fail(key, format!("must be a finite number > 0 (got {v})"))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Check {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        fail(key, format!("must be a finite number ≥ 0 (got {v})"))
+    }
+}
+
+fn finite3(key: &str, v: [f32; 3]) -> Check {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        fail(key, format!("must hold three finite numbers (got {v:?})"))
+    }
+}
+
+fn ordered(key: &str, min: [f32; 3], max: [f32; 3]) -> Check {
+    finite3(&format!("{key}.min"), min)?;
+    finite3(&format!("{key}.max"), max)?;
+    if (0..3).all(|a| max[a] > min[a]) {
+        Ok(())
+    } else {
+        fail(
+            key,
+            format!("`max` must exceed `min` on every axis (min {min:?}, max {max:?})"),
+        )
+    }
+}
+
+/// Largest particle count accepted before memory is estimated at all.
+pub const MAX_PARTICLES: f64 = 2.0e8;
+
+/// Validate a scenario; on failure return the key and the message.
+pub fn validate(s: &Scenario) -> Check {
+    if s.name.trim().is_empty() {
+        return fail("name", "must not be empty");
+    }
+    positive("spacing", s.spacing as f64)?;
+    finite3("gravity", s.gravity)?;
+    ordered("tank", s.tank.min, s.tank.max)?;
+    let dx = s.spacing;
+    for a in 0..3 {
+        if s.tank.max[a] - s.tank.min[a] < 2.0 * dx {
+            return fail(
+                "tank",
+                format!(
+                    "the tank must be at least two spacings ({}) wide on every axis",
+                    2.0 * dx
+                ),
+            );
+        }
+    }
+    if s.tank.layers > 16 {
+        return fail(
+            "tank.layers",
+            format!("at most 16 wall layers (got {})", s.tank.layers),
+        );
+    }
+    if s.tank.openings.len() > crate::solver::MAX_OPENINGS {
+        return fail(
+            "tank.openings",
+            format!(
+                "at most {} openings (got {})",
+                crate::solver::MAX_OPENINGS,
+                s.tank.openings.len()
+            ),
+        );
+    }
+    for (k, o) in s.tank.openings.iter().enumerate() {
+        let key = format!("tank.openings.{k}");
+        let [u, v] = o.wall.plane_axes();
+        if !(o.min.iter().chain(&o.max).all(|x| x.is_finite())
+            && o.max[0] > o.min[0]
+            && o.max[1] > o.min[1])
+        {
+            return fail(
+                &key,
+                format!("`max` must exceed `min` (min {:?}, max {:?})", o.min, o.max),
+            );
+        }
+        let inside = o.min[0] >= s.tank.min[u] - 1e-6
+            && o.max[0] <= s.tank.max[u] + 1e-6
+            && o.min[1] >= s.tank.min[v] - 1e-6
+            && o.max[1] <= s.tank.max[v] + 1e-6;
+        if !inside {
+            return fail(
+                &key,
+                "the opening must lie within its wall (in-plane coordinates, x, y, z order)",
+            );
+        }
+    }
+    if let Some(d) = &s.domain {
+        ordered("domain", d.min, d.max)?;
+        if (0..3).any(|a| d.min[a] > s.tank.min[a] || d.max[a] < s.tank.max[a]) {
+            return fail("domain", "the computational domain must contain the tank");
+        }
+    }
+    positive("fluid.density", s.fluid.density as f64)?;
+    positive("fluid.speed_of_sound", s.fluid.speed_of_sound as f64)?;
+    non_negative("fluid.alpha", s.fluid.alpha as f64)?;
+    non_negative("fluid.viscosity", s.fluid.viscosity as f64)?;
+    finite3("fluid.velocity", s.fluid.velocity)?;
+    if s.blocks.is_empty() {
+        return fail(
+            "blocks",
+            "the scenario has no fluid: add at least one [[blocks]] with min and max",
+        );
+    }
+    for (k, b) in s.blocks.iter().enumerate() {
+        let key = format!("blocks.{k}");
+        ordered(&key, b.min, b.max)?;
+        let tol = 1e-4 * dx;
+        if (0..3).any(|a| b.min[a] < s.tank.min[a] - tol || b.max[a] > s.tank.max[a] + tol) {
+            return fail(
+                &key,
+                format!(
+                    "the fluid block {:?}..{:?} lies outside the tank {:?}..{:?}",
+                    b.min, b.max, s.tank.min, s.tank.max
+                ),
+            );
+        }
+        if (0..3).any(|a| b.max[a] - b.min[a] < dx) {
+            return fail(
+                &key,
+                format!("the block is thinner than one spacing ({dx}) and would hold no particle"),
+            );
+        }
+    }
+    let n = &s.neighbors;
+    if n.count < 1 {
+        return fail("neighbors.count", "N must be at least 1");
+    }
+    if n.count > 10_000 {
+        return fail(
+            "neighbors.count",
+            format!("N must be at most 10000 (got {})", n.count),
+        );
+    }
+    positive("neighbors.cell_factor", n.cell_factor as f64)?;
+    if let Some(r) = n.rcut {
+        positive("neighbors.rcut", r as f64)?;
+        let size = (0..3)
+            .map(|a| s.tank.max[a] - s.tank.min[a])
+            .fold(f32::MAX, f32::min);
+        if r > size {
+            return fail(
+                "neighbors.rcut",
+                format!(
+                    "the cut-off radius {r} is larger than the tank's smallest dimension {size}"
+                ),
+            );
+        }
+        if r < 0.5 * dx {
+            return fail(
+                "neighbors.rcut",
+                format!(
+                    "the cut-off radius {r} is below half a spacing ({}): no particle would have a neighbour",
+                    0.5 * dx
+                ),
+            );
+        }
+    }
+    let rcut = s.resolved_rcut();
+    let cell = match n.method {
+        crate::neighbors::Method::Rcut => n.cell_factor * rcut,
+        crate::neighbors::Method::Knn => {
+            n.cell_factor * crate::neighbors::radius_for_count(n.count, s.particle_volume())
+        }
+    };
+    let domain = s
+        .domain
+        .map(|d| (d.min, d.max))
+        .unwrap_or((s.tank.min, s.tank.max));
+    let cells: f64 = (0..3)
+        .map(|a| ((domain.1[a] - domain.0[a]) / cell).ceil() as f64 + 8.0)
+        .product();
+    if cell < 0.05 * dx || cells > 2.0e8 {
+        return fail(
+            "neighbors.cell_factor",
+            format!("the cell edge {cell} m gives {cells:.3e} cells; use a cell factor near 1"),
+        );
+    }
+    positive(
+        "sph.delta",
+        if s.sph.density_diffusion {
+            s.sph.delta as f64
+        } else {
+            1.0
+        },
+    )?;
+    positive("time.end", s.time.end)?;
+    positive("time.cfl", s.time.cfl as f64)?;
+    if s.time.cfl > 2.0 {
+        return fail(
+            "time.cfl",
+            format!("must be at most 2 (got {}); 0.1–0.4 is usual", s.time.cfl),
+        );
+    }
+    if let Some(dt) = s.time.dt {
+        positive("time.dt", dt as f64)?;
+    }
+    non_negative("output.sample_interval", s.output.sample_interval)?;
+    let mut names = std::collections::HashSet::new();
+    for (k, p) in s.probes.iter().enumerate() {
+        let key = format!("probes.{k}");
+        if p.name().trim().is_empty() {
+            return fail(&format!("{key}.name"), "must not be empty");
+        }
+        if !names.insert(p.name().to_string()) {
+            return fail(
+                &format!("{key}.name"),
+                format!("probe name `{}` is used twice", p.name()),
+            );
+        }
+        const RESERVED: [&str; 4] = ["time", "kinetic_energy", "mean_neighbors", "mean_cutoff"];
+        if RESERVED.contains(&p.name()) {
+            return fail(
+                &format!("{key}.name"),
+                format!("`{}` is a built-in series name", p.name()),
+            );
+        }
+        match p {
+            Probe::SurgeFront { origin, .. } if !origin.is_finite() => {
+                return fail(&format!("{key}.origin"), "must be finite");
+            }
+            Probe::WaterHeight { at, .. } if !at.iter().all(|x| x.is_finite()) => {
+                return fail(&format!("{key}.at"), "must hold finite numbers");
+            }
+            Probe::Pressure { at, .. } => finite3(&format!("{key}.at"), *at)?,
+            _ => {}
+        }
+    }
+    let est = super::build::estimate_particles(s);
+    if est > MAX_PARTICLES {
+        return fail(
+            "spacing",
+            format!("the scene would hold about {est:.3e} particles; use a larger spacing"),
+        );
+    }
+    Ok(())
+}

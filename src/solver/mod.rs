@@ -1,0 +1,600 @@
+//! The solver loop: one step is the paper's five timed phases, `moving`, `collecting`,
+//! `neighbors`, `force-density` and `stats`. The solver owns its state and every buffer;
+//! loggers and user interfaces observe it between steps and never reach inside a step.
+
+pub mod blowup;
+pub mod geometry;
+pub mod phases;
+pub mod probes;
+pub mod state;
+pub mod stats;
+
+pub use blowup::{BlowUp, Limits};
+pub use geometry::{Geometry, MAX_OPENINGS, Where};
+pub use phases::{PHASE_NAMES, Phase, PhaseTimes};
+pub use state::Particles;
+pub use stats::StepStats;
+
+use crate::neighbors::{Layout, Method, NeighborSearch, NeighborSettings};
+use crate::scenario::Scenario;
+use crate::scenario::build::{self, Scene};
+use crate::sph::timestep::{self, StepBounds};
+use crate::sph::{DensityMode, SphParams, boundary, forces};
+use crate::with_pair_kernel;
+use glam::Vec3A;
+use rayon::prelude::*;
+use std::time::Instant;
+
+use crate::neighbors::lists::CHUNK_ROWS;
+
+/// Per-chunk counts of the moving phase.
+#[derive(Clone, Copy, Debug, Default)]
+struct MoveCounts {
+    leaked: usize,
+    exited: [usize; MAX_OPENINGS],
+}
+
+/// Reusable buffers, so a warmed-up step allocates nothing.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    perm: Vec<u32>,
+    v3: Vec<Vec3A>,
+    f: Vec<f32>,
+    u: Vec<u32>,
+    b: Vec<u8>,
+    walls: Vec<(f32, f32)>,
+    bounds: Vec<StepBounds>,
+    moves: Vec<MoveCounts>,
+    stats: Vec<stats::Partial>,
+}
+
+/// A weakly compressible SPH solver with a switchable neighbour search.
+#[derive(Clone, Debug)]
+pub struct Solver {
+    /// Physical and numerical constants (may change between steps).
+    pub params: SphParams,
+    /// Particle state.
+    pub particles: Particles,
+    /// Neighbour search (grid, lists, settings).
+    pub search: NeighborSearch,
+    /// Tank geometry.
+    pub geometry: Geometry,
+    /// Particle spacing dx (m).
+    pub spacing: f32,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// The next time step (s).
+    pub dt: f32,
+    /// Phase times of the last step.
+    pub phases: PhaseTimes,
+    /// Phase times summed over all steps.
+    pub totals: PhaseTimes,
+    /// Statistics of the last step.
+    pub stats: StepStats,
+    /// Blow-up thresholds.
+    pub limits: Limits,
+    /// Height of the initial fluid (m), for speed scales.
+    pub fluid_height: f32,
+    /// Retired fluid particles (left the domain or the tank through an opening).
+    pub retired: usize,
+    /// Fluid particles that leaked through a wall.
+    pub escaped: usize,
+    /// Cumulative particles out through each opening.
+    pub outflow: [usize; MAX_OPENINGS],
+    initial_dt: f32,
+    bounds: StepBounds,
+    scratch: Scratch,
+    /// Probes of the scenario.
+    pub probes: probes::Probes,
+}
+
+impl Solver {
+    /// Build the solver for a (validated) scenario.
+    pub fn from_scenario(s: &Scenario) -> Solver {
+        let scene = build::build(s);
+        let g = Vec3A::from(s.gravity);
+        let params = SphParams {
+            rho0: s.fluid.density,
+            speed_of_sound: s.fluid.speed_of_sound,
+            alpha: s.fluid.alpha,
+            viscosity: s.fluid.viscosity,
+            gravity: g,
+            kernel: s.sph.kernel,
+            density: s.sph.density,
+            delta: if s.sph.density_diffusion {
+                s.sph.delta
+            } else {
+                0.0
+            },
+            cfl: s.time.cfl,
+            fixed_dt: s.time.dt,
+            mass: s.fluid.density * s.particle_volume(),
+        };
+        let settings = NeighborSettings {
+            method: s.neighbors.method,
+            neighbors: s.neighbors.count,
+            rcut: s.resolved_rcut(),
+            cell_factor: s.neighbors.cell_factor,
+            exact: s.neighbors.exact,
+        };
+        let geometry = Geometry {
+            tank_min: scene.tank_min,
+            tank_max: scene.tank_max,
+            domain_lo: scene.domain_lo,
+            domain_hi: scene.domain_hi,
+            walls: s.tank.walls,
+            lid: s.tank.lid,
+            openings: s.tank.openings.clone(),
+            tolerance: 0.5 * s.spacing,
+        };
+        Solver::new(
+            scene,
+            params,
+            settings,
+            geometry,
+            s.spacing,
+            s.probes.clone(),
+        )
+    }
+
+    /// Build a solver from particles and settings.
+    pub fn new(
+        scene: Scene,
+        params: SphParams,
+        settings: NeighborSettings,
+        geometry: Geometry,
+        spacing: f32,
+        probe_specs: Vec<crate::scenario::Probe>,
+    ) -> Solver {
+        let nf = scene.fluid_pos.len();
+        let nw = scene.wall_pos.len();
+        let n = nf + nw;
+        let volume = spacing * spacing * spacing;
+        let mut particles = Particles {
+            pos: scene
+                .fluid_pos
+                .iter()
+                .chain(&scene.wall_pos)
+                .copied()
+                .collect(),
+            vel: scene
+                .fluid_vel
+                .iter()
+                .copied()
+                .chain(std::iter::repeat_n(Vec3A::ZERO, nw))
+                .collect(),
+            rho: scene
+                .fluid_rho
+                .iter()
+                .copied()
+                .chain(std::iter::repeat_n(params.rho0, nw))
+                .collect(),
+            pressure: vec![0.0; n],
+            cutoff: vec![settings.static_cutoff(volume); n],
+            acc: vec![Vec3A::ZERO; nf],
+            drho: vec![0.0; nf],
+            id: (0..nf as u32).collect(),
+            exited: vec![0; nf],
+            n_fluid: nf,
+            n_active: nf,
+            n_wall: nw,
+        };
+        particles.pos.shrink_to_fit();
+        let search = NeighborSearch::new(settings, scene.domain_lo, scene.domain_hi, volume);
+        let g = params.gravity.length();
+        let v_ref = 2.0 * (g * scene.fluid_height).sqrt();
+        let mut solver = Solver {
+            params,
+            particles,
+            search,
+            geometry,
+            spacing,
+            time: 0.0,
+            step: 0,
+            dt: 0.0,
+            phases: PhaseTimes::default(),
+            totals: PhaseTimes::default(),
+            stats: StepStats::default(),
+            limits: Limits {
+                max_speed: (5.0 * v_ref).max(params.speed_of_sound),
+                max_density_deviation: 0.3,
+                min_dt: 0.0,
+            },
+            fluid_height: scene.fluid_height,
+            retired: 0,
+            escaped: 0,
+            outflow: [0; MAX_OPENINGS],
+            initial_dt: 0.0,
+            bounds: StepBounds::empty(),
+            scratch: Scratch::default(),
+            probes: probes::Probes::new(probe_specs),
+        };
+        solver.bin_walls();
+        // Prime: forces of the initial state, so the first kick has accelerations.
+        solver.collect();
+        solver.find_neighbors();
+        solver.force_density(0.0);
+        solver.dt = solver.next_dt();
+        solver.initial_dt = solver.dt;
+        solver.limits.min_dt = 1e-3 * solver.dt;
+        let (st, _) = solver.compute_stats();
+        solver.stats = st;
+        solver
+    }
+
+    /// Particle volume dx³.
+    pub fn particle_volume(&self) -> f32 {
+        self.spacing * self.spacing * self.spacing
+    }
+
+    /// Reference speed 2·√(g·H) of the scene.
+    pub fn reference_speed(&self) -> f32 {
+        2.0 * (self.params.gravity.length() * self.fluid_height).sqrt()
+    }
+
+    /// Change the neighbour settings; takes effect at the next step. Positions,
+    /// velocities and densities carry over. Only a changed cell edge re-bins the walls.
+    pub fn set_neighbors(&mut self, settings: NeighborSettings) {
+        let v = self.particle_volume();
+        let old_edge = self.search.grid.cell_edge();
+        self.search.settings = settings;
+        let edge = settings.cell_edge(v);
+        if edge != old_edge {
+            self.search
+                .grid
+                .reshape(self.geometry.domain_lo, self.geometry.domain_hi, edge);
+            self.bin_walls();
+        }
+        let wc = settings.static_cutoff(v);
+        let off = self.particles.wall_offset();
+        self.particles.cutoff[off..]
+            .iter_mut()
+            .for_each(|c| *c = wc);
+    }
+
+    /// Change the physical constants; takes effect at the next step.
+    pub fn set_params(&mut self, params: SphParams) {
+        self.params = params;
+    }
+
+    /// Sort the walls into the cells (once per grid shape: walls do not move).
+    fn bin_walls(&mut self) {
+        let p = &mut self.particles;
+        let off = p.n_fluid;
+        let perm = &mut self.scratch.perm;
+        self.search.grid.sort_static(&p.pos[off..], perm);
+        permute(&mut p.pos[off..], perm, &mut self.scratch.v3);
+        permute(&mut p.rho[off..], perm, &mut self.scratch.f);
+        permute(&mut p.pressure[off..], perm, &mut self.scratch.f);
+    }
+
+    /// Advance one step. On a blow-up the state is left as it was found to be broken.
+    pub fn step(&mut self) -> Result<(), BlowUp> {
+        let dt = self.dt;
+        let t0 = Instant::now();
+        self.kick_drift(dt);
+        let t1 = Instant::now();
+        self.collect();
+        let t2 = Instant::now();
+        self.find_neighbors();
+        let t3 = Instant::now();
+        self.force_density(dt);
+        let t4 = Instant::now();
+        self.kick(dt);
+        self.time += dt as f64;
+        self.step += 1;
+        let next = self.next_dt();
+        let t5 = Instant::now();
+        let (mut st, worst) = self.compute_stats();
+        st.dt = dt;
+        self.stats = st;
+        let verdict = self.check(&worst, next);
+        self.dt = next;
+        let t6 = Instant::now();
+        self.phases = PhaseTimes([
+            (t1 - t0 + (t5 - t4)).as_secs_f64(),
+            (t2 - t1).as_secs_f64(),
+            (t3 - t2).as_secs_f64(),
+            (t4 - t3).as_secs_f64(),
+            (t6 - t5).as_secs_f64(),
+        ]);
+        self.totals += self.phases;
+        verdict
+    }
+
+    /// moving (first half): kick velocities and densities by dt/2, drift positions by dt,
+    /// and classify particles against the tank.
+    fn kick_drift(&mut self, dt: f32) {
+        let p = &mut self.particles;
+        let n = p.n_active;
+        let half = 0.5 * dt;
+        let geo = &self.geometry;
+        let openings = geo.has_openings();
+        let n_chunks = n.div_ceil(CHUNK_ROWS);
+        self.scratch.moves.clear();
+        self.scratch.moves.resize(n_chunks, MoveCounts::default());
+        p.pos[..n]
+            .par_chunks_mut(CHUNK_ROWS)
+            .zip(p.vel[..n].par_chunks_mut(CHUNK_ROWS))
+            .zip(p.acc[..n].par_chunks(CHUNK_ROWS))
+            .zip(p.exited[..n].par_chunks_mut(CHUNK_ROWS))
+            .zip(self.scratch.moves.par_iter_mut())
+            .for_each(|((((x, v), a), exited), counts)| {
+                for k in 0..x.len() {
+                    v[k] += a[k] * half;
+                    x[k] += v[k] * dt;
+                    if exited[k] != 0 {
+                        continue; // already outside through an opening
+                    }
+                    match geo.classify(x[k]) {
+                        Where::Inside => {}
+                        Where::ThroughOpening(o) if openings => {
+                            exited[k] = o as u8 + 1;
+                            counts.exited[o] += 1;
+                        }
+                        _ => {
+                            // A leak: count it and take the particle out of the domain.
+                            counts.leaked += 1;
+                            x[k] = Vec3A::splat(f32::INFINITY);
+                        }
+                    }
+                }
+            });
+        for c in &self.scratch.moves {
+            self.escaped += c.leaked;
+            for o in 0..MAX_OPENINGS {
+                self.outflow[o] += c.exited[o];
+            }
+        }
+    }
+
+    /// moving (second half): kick velocities by dt/2 with the new forces.
+    fn kick(&mut self, dt: f32) {
+        let p = &mut self.particles;
+        let n = p.n_active;
+        let half = 0.5 * dt;
+        p.vel[..n]
+            .par_iter_mut()
+            .zip(p.acc[..n].par_iter())
+            .with_min_len(4096)
+            .for_each(|(v, a)| *v += *a * half);
+    }
+
+    /// collecting: bin the fluid into cells and reorder it in memory by cell; particles
+    /// outside the domain fall to the end and are retired.
+    fn collect(&mut self) {
+        let p = &mut self.particles;
+        let n = p.n_active;
+        let s = &mut self.scratch;
+        let inside = self.search.grid.sort_dynamic(&p.pos[..n], &mut s.perm);
+        let perm = &s.perm;
+        permute(&mut p.pos[..n], perm, &mut s.v3);
+        permute(&mut p.vel[..n], perm, &mut s.v3);
+        permute(&mut p.acc[..n], perm, &mut s.v3);
+        permute(&mut p.rho[..n], perm, &mut s.f);
+        permute(&mut p.drho[..n], perm, &mut s.f);
+        permute(&mut p.id[..n], perm, &mut s.u);
+        if self.geometry.has_openings() {
+            permute(&mut p.exited[..n], perm, &mut s.b);
+        }
+        let gone = n - inside;
+        // Leaked particles were already counted as escaped; the rest left the domain.
+        let leaked_now: usize = s.moves.iter().map(|c| c.leaked).sum();
+        self.retired += gone.saturating_sub(leaked_now);
+        s.moves.iter_mut().for_each(|c| c.leaked = 0);
+        p.n_active = inside;
+    }
+
+    /// neighbors: the neighbour lists of the active fluid and of the walls near it.
+    fn find_neighbors(&mut self) {
+        let p = &mut self.particles;
+        let layout = Layout {
+            n_dynamic: p.n_active,
+            static_offset: p.n_fluid,
+            n_static: p.n_wall,
+        };
+        self.search.find(&p.pos, layout, &mut p.cutoff);
+    }
+
+    /// force-density: densities (summation, or the continuity equation advanced by `dt`
+    /// at the new positions with the half-step velocities), pressures, wall pressures,
+    /// accelerations.
+    fn force_density(&mut self, dt: f32) {
+        let p = &mut self.particles;
+        let n = p.n_active;
+        let params = &self.params;
+        let search = &self.search;
+        let lists = &search.interactions;
+        let uniform = (search.settings.method == Method::Rcut).then_some(search.settings.rcut);
+        let s = &mut self.scratch;
+        let bounds = with_pair_kernel!(params.kernel, uniform, |k| {
+            match params.density {
+                DensityMode::Summation => forces::summation_density(
+                    k,
+                    params.kernel,
+                    params.mass,
+                    &p.pos,
+                    &p.cutoff,
+                    lists,
+                    &mut p.rho[..n],
+                ),
+                DensityMode::Continuity => {
+                    let fields = forces::Fields {
+                        pos: &p.pos,
+                        vel: &p.vel,
+                        rho: &p.rho,
+                        pressure: &p.pressure,
+                        cutoff: &p.cutoff,
+                        wall_offset: p.n_fluid,
+                    };
+                    forces::density_rate(k, params, fields, lists, &mut p.drho[..n]);
+                    p.rho[..n]
+                        .par_iter_mut()
+                        .zip(p.drho[..n].par_iter())
+                        .with_min_len(4096)
+                        .for_each(|(r, d)| *r += *d * dt);
+                }
+            }
+            forces::fluid_pressure(params, &p.rho[..n], &mut p.pressure[..n]);
+            let fields = forces::Fields {
+                pos: &p.pos,
+                vel: &p.vel,
+                rho: &p.rho,
+                pressure: &p.pressure,
+                cutoff: &p.cutoff,
+                wall_offset: p.n_fluid,
+            };
+            let walls = search.active_static();
+            boundary::wall_pressure(k, params, fields, lists, n, walls, &mut s.walls);
+            for (&w, &(pw, rw)) in walls.iter().zip(&s.walls) {
+                p.pressure[w as usize] = pw;
+                p.rho[w as usize] = rw;
+            }
+            let fields = forces::Fields {
+                pos: &p.pos,
+                vel: &p.vel,
+                rho: &p.rho,
+                pressure: &p.pressure,
+                cutoff: &p.cutoff,
+                wall_offset: p.n_fluid,
+            };
+            forces::fluid_forces(k, params, fields, lists, &mut p.acc[..n], &mut s.bounds)
+        });
+        self.bounds = bounds;
+    }
+
+    fn next_dt(&self) -> f32 {
+        if let Some(dt) = self.params.fixed_dt {
+            return dt;
+        }
+        let mut b = self.bounds;
+        if !b.min_h.is_finite() {
+            b.min_h = 0.5 * self.search.settings.static_cutoff(self.particle_volume());
+        }
+        timestep::adaptive_dt(
+            b,
+            self.params.speed_of_sound,
+            self.params.viscosity,
+            self.params.cfl,
+        )
+    }
+
+    fn compute_stats(&mut self) -> (StepStats, stats::Worst) {
+        let (mut st, worst) = stats::compute(
+            &self.particles,
+            &self.search,
+            self.params.mass,
+            self.params.rho0,
+            self.params.gravity,
+            &mut self.scratch.stats,
+        );
+        st.step = self.step;
+        st.time = self.time;
+        st.dt = self.dt;
+        st.retired = self.retired;
+        st.escaped = self.escaped;
+        (st, worst)
+    }
+
+    fn check(&self, w: &stats::Worst, next_dt: f32) -> Result<(), BlowUp> {
+        let p = &self.particles;
+        let blow = |i: Option<usize>, quantity: &str, value: f64, limit: f64, cause: &str| BlowUp {
+            step: self.step,
+            time: self.time,
+            particle: i.map(|i| p.id[i]),
+            quantity: quantity.to_string(),
+            value,
+            limit,
+            cause: cause.to_string(),
+        };
+        if let Some(i) = w.non_finite {
+            let q = if !p.pos[i].is_finite() {
+                "position"
+            } else if !p.vel[i].is_finite() {
+                "velocity"
+            } else {
+                "density"
+            };
+            return Err(blow(
+                Some(i),
+                &format!("non-finite {q}"),
+                f64::NAN,
+                0.0,
+                "the time step is too large for the forces (lower time.cfl) or the speed of sound too low",
+            ));
+        }
+        if w.fastest.1 > self.limits.max_speed {
+            return Err(blow(
+                Some(w.fastest.0),
+                "speed (m/s)",
+                w.fastest.1 as f64,
+                self.limits.max_speed as f64,
+                "an unstable step: lower time.cfl, or raise fluid.speed_of_sound or fluid.alpha",
+            ));
+        }
+        if w.densest.1 > self.limits.max_density_deviation {
+            return Err(blow(
+                Some(w.densest.0),
+                "|density/rho0 - 1|",
+                w.densest.1 as f64,
+                self.limits.max_density_deviation as f64,
+                "compression beyond weak compressibility: raise fluid.speed_of_sound or lower time.cfl",
+            ));
+        }
+        if !(next_dt.is_finite() && next_dt >= self.limits.min_dt) {
+            return Err(blow(
+                None,
+                "time step (s)",
+                next_dt as f64,
+                self.limits.min_dt as f64,
+                "accelerations are running away (the time step collapsed); lower time.cfl",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Evaluate the scenario's probes at the current state (time counted under `stats`).
+    pub fn evaluate_probes(&mut self) -> Vec<f64> {
+        let t = Instant::now();
+        let input = probes::ProbeInput {
+            particles: &self.particles,
+            grid: &self.search.grid,
+            spacing: self.spacing,
+            floor: self.geometry.tank_min.z,
+            domain: (self.geometry.domain_lo, self.geometry.domain_hi),
+            kernel: self.params.kernel,
+            max_cutoff: self.stats.cutoff_max,
+            outflow: self.outflow.iter().sum(),
+        };
+        let v = self.probes.evaluate(&input).to_vec();
+        let e = t.elapsed().as_secs_f64();
+        self.phases[Phase::Stats] += e;
+        self.totals[Phase::Stats] += e;
+        v
+    }
+
+    /// Total linear momentum of the active fluid (kg·m/s), summed in f64.
+    pub fn momentum(&self) -> glam::DVec3 {
+        let m = self.params.mass as f64;
+        self.particles.vel[..self.particles.n_active]
+            .iter()
+            .fold(glam::DVec3::ZERO, |acc, v| {
+                acc + m * glam::DVec3::new(v.x as f64, v.y as f64, v.z as f64)
+            })
+    }
+
+    /// Bytes held by the solver's arrays (particles, lists, grid).
+    pub fn memory_bytes(&self) -> usize {
+        self.particles.bytes() + self.search.interactions.bytes() + self.search.directed.bytes()
+    }
+}
+
+/// Reorder `data` so that slot `k` receives `data[perm[k]]`.
+fn permute<T: Copy + Send + Sync>(data: &mut [T], perm: &[u32], scratch: &mut Vec<T>) {
+    debug_assert_eq!(data.len(), perm.len());
+    scratch.clear();
+    scratch.par_extend(perm.par_iter().map(|&k| data[k as usize]));
+    data.copy_from_slice(scratch);
+}

@@ -1,0 +1,76 @@
+//! The five timed phases of a step, named as in the paper (§6).
+
+use serde::Serialize;
+use std::ops::{AddAssign, Index, IndexMut};
+
+/// A phase of the solver loop.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// New positions and velocities.
+    Moving = 0,
+    /// Cell lists.
+    Collecting = 1,
+    /// Neighbour lists.
+    Neighbors = 2,
+    /// Densities and accelerations.
+    ForceDensity = 3,
+    /// Kinetic energy and the other statistics.
+    Stats = 4,
+}
+
+impl Phase {
+    /// All phases in loop order.
+    pub const ALL: [Phase; 5] = [
+        Phase::Moving,
+        Phase::Collecting,
+        Phase::Neighbors,
+        Phase::ForceDensity,
+        Phase::Stats,
+    ];
+
+    /// The paper's name.
+    pub fn name(self) -> &'static str {
+        PHASE_NAMES[self as usize]
+    }
+}
+
+/// The phase names, in loop order.
+pub const PHASE_NAMES: [&str; 5] = [
+    "moving",
+    "collecting",
+    "neighbors",
+    "force-density",
+    "stats",
+];
+
+/// Seconds spent in each phase (of one step, or summed over a run).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct PhaseTimes(pub [f64; 5]);
+
+impl PhaseTimes {
+    /// Sum over the phases.
+    pub fn total(&self) -> f64 {
+        self.0.iter().sum()
+    }
+}
+
+impl Index<Phase> for PhaseTimes {
+    type Output = f64;
+    fn index(&self, p: Phase) -> &f64 {
+        &self.0[p as usize]
+    }
+}
+
+impl IndexMut<Phase> for PhaseTimes {
+    fn index_mut(&mut self, p: Phase) -> &mut f64 {
+        &mut self.0[p as usize]
+    }
+}
+
+impl AddAssign for PhaseTimes {
+    fn add_assign(&mut self, o: PhaseTimes) {
+        for k in 0..5 {
+            self.0[k] += o.0[k];
+        }
+    }
+}

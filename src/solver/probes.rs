@@ -1,0 +1,152 @@
+//! Probes declared in a scenario, evaluated on sampled steps only (their values feed the
+//! summary and the logs, nothing in the step depends on them).
+
+use super::state::Particles;
+use crate::neighbors::{CellGrid, rings_for};
+use crate::scenario::Probe;
+use crate::sph::{CubicSpline, Kernel, KernelKind, WendlandC2};
+use glam::Vec3A;
+
+/// A bin holds a body of fluid when it has at least this many particles.
+const FRONT_MIN_COUNT: u32 = 3;
+
+/// The probes of a run and their scratch space.
+#[derive(Clone, Debug, Default)]
+pub struct Probes {
+    specs: Vec<Probe>,
+    bins: Vec<(u32, f32)>,
+    values: Vec<f64>,
+}
+
+/// What the probes look at.
+pub struct ProbeInput<'a> {
+    /// Particles.
+    pub particles: &'a Particles,
+    /// Cell grid (cell-ordered fluid).
+    pub grid: &'a CellGrid,
+    /// Particle spacing.
+    pub spacing: f32,
+    /// Tank floor height.
+    pub floor: f32,
+    /// Extent of the domain along each axis (lo, hi).
+    pub domain: (Vec3A, Vec3A),
+    /// Kernel for pressure interpolation.
+    pub kernel: KernelKind,
+    /// Largest fluid cut-off radius.
+    pub max_cutoff: f32,
+    /// Cumulative number of particles that left through openings.
+    pub outflow: usize,
+}
+
+impl Probes {
+    /// Probes for these specifications.
+    pub fn new(specs: Vec<Probe>) -> Self {
+        let n = specs.len();
+        Probes {
+            specs,
+            bins: Vec::new(),
+            values: vec![0.0; n],
+        }
+    }
+
+    /// The probe specifications.
+    pub fn specs(&self) -> &[Probe] {
+        &self.specs
+    }
+
+    /// Evaluate all probes; values are in the order of the specifications.
+    pub fn evaluate(&mut self, inp: &ProbeInput<'_>) -> &[f64] {
+        for k in 0..self.specs.len() {
+            let v = match self.specs[k].clone() {
+                Probe::SurgeFront { axis, origin, .. } => self.front(inp, axis.index(), origin),
+                Probe::WaterHeight { at, .. } => self.height(inp, at),
+                Probe::Pressure { at, .. } => pressure_at(inp, Vec3A::from(at)),
+                Probe::Outflow { .. } => inp.outflow as f64,
+            };
+            self.values[k] = v;
+        }
+        &self.values
+    }
+
+    fn reset_bins(&mut self, n: usize) {
+        self.bins.clear();
+        self.bins.resize(n, (0, f32::NEG_INFINITY));
+    }
+
+    /// End of the contiguous body of fluid along `axis`, measured from `origin`: the first
+    /// gap of two empty bins ends it, so stray droplets ahead do not count.
+    fn front(&mut self, inp: &ProbeInput<'_>, axis: usize, origin: f32) -> f64 {
+        let dx = inp.spacing;
+        let len = (inp.domain.1[axis] - origin).max(dx);
+        let n = (len / dx).ceil() as usize + 1;
+        self.reset_bins(n);
+        for x in inp.particles.fluid_positions() {
+            let d = x[axis] - origin;
+            if d >= 0.0 && ((d / dx) as usize) < n {
+                let b = &mut self.bins[(d / dx) as usize];
+                b.0 += 1;
+                b.1 = b.1.max(d);
+            }
+        }
+        contiguous_end(&self.bins, 1).map_or(0.0, |d| (d + 0.5 * dx) as f64)
+    }
+
+    /// Height of the water column above the floor at a horizontal point.
+    fn height(&mut self, inp: &ProbeInput<'_>, at: [f32; 2]) -> f64 {
+        let dx = inp.spacing;
+        let n = ((inp.domain.1.z - inp.floor).max(dx) / dx).ceil() as usize + 1;
+        self.reset_bins(n);
+        for x in inp.particles.fluid_positions() {
+            if (x.x - at[0]).abs() <= dx && (x.y - at[1]).abs() <= dx {
+                let d = x.z - inp.floor;
+                if d >= 0.0 && ((d / dx) as usize) < n {
+                    let b = &mut self.bins[(d / dx) as usize];
+                    b.0 += FRONT_MIN_COUNT; // a narrow column: one particle marks a layer
+                    b.1 = b.1.max(d);
+                }
+            }
+        }
+        contiguous_end(&self.bins, 1).map_or(0.0, |d| (d + 0.5 * dx) as f64)
+    }
+}
+
+/// Farthest coordinate of the contiguous run of occupied bins that starts at the first
+/// occupied bin, tolerating gaps of up to `max_gap` bins.
+fn contiguous_end(bins: &[(u32, f32)], max_gap: usize) -> Option<f32> {
+    let mut last = None;
+    let mut gap = 0;
+    for b in bins {
+        if b.0 >= FRONT_MIN_COUNT {
+            last = Some(b.1);
+            gap = 0;
+        } else if last.is_some() {
+            gap += 1;
+            if gap > max_gap {
+                break;
+            }
+        }
+    }
+    last
+}
+
+/// Shepard (kernel-normalised) interpolation of the fluid pressure at `x`.
+pub fn pressure_at(inp: &ProbeInput<'_>, x: Vec3A) -> f64 {
+    let p = inp.particles;
+    let g = inp.grid;
+    let c = g.coords_clamped(x);
+    let rings = rings_for(inp.max_cutoff.max(1e-9), g.cell_edge());
+    let mut sw = 0.0_f64;
+    let mut sp = 0.0_f64;
+    g.for_each_run(c, rings, |a, b| {
+        for j in g.dyn_range(a, b) {
+            let r = (x - p.pos[j]).length();
+            let w = match inp.kernel {
+                KernelKind::Cubic => CubicSpline.w(r, p.cutoff[j]),
+                KernelKind::Wendland => WendlandC2.w(r, p.cutoff[j]),
+            } as f64;
+            sw += w;
+            sp += w * p.pressure[j] as f64;
+        }
+    });
+    if sw > 0.0 { sp / sw } else { 0.0 }
+}
