@@ -47,6 +47,7 @@ pub fn summary(
             "active": p.n_active,
             "retired": solver.retired,
             "escaped": solver.escaped,
+            "over_top": solver.over_top,
         },
         "steps": solver.step,
         "sim_time": solver.time,

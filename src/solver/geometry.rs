@@ -14,6 +14,8 @@ pub enum Where {
     Inside,
     /// Outside, having crossed the wall plane through opening `k`.
     ThroughOpening(usize),
+    /// Outside the side walls, having gone over their top (open tank): a splash, not a leak.
+    OverTop,
     /// Outside, through a wall: a leak.
     Leaked,
 }
@@ -41,9 +43,15 @@ pub struct Geometry {
 }
 
 impl Geometry {
-    /// Whether the scene has openings (and so needs outflow bookkeeping).
+    /// Whether the scene has openings.
     pub fn has_openings(&self) -> bool {
         !self.openings.is_empty()
+    }
+
+    /// Whether particles may legitimately leave the tank (through openings or over the top
+    /// of open walls), so that exits must be tracked per particle.
+    pub fn tracks_exits(&self) -> bool {
+        self.walls && (self.has_openings() || !self.lid)
     }
 
     /// Classify a fluid position.
@@ -60,6 +68,9 @@ impl Geometry {
         }
         if !(below.any() || above.any()) {
             return Where::Inside;
+        }
+        if !self.lid && p.z > self.tank_max.z {
+            return Where::OverTop;
         }
         for (k, o) in self.openings.iter().enumerate() {
             let (axis, high) = o.wall.axis();

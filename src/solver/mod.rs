@@ -27,10 +27,14 @@ use std::time::Instant;
 
 use crate::neighbors::lists::CHUNK_ROWS;
 
+/// `Particles::exited` marker of a particle that went over the top of the walls.
+pub const OVER_TOP: u8 = u8::MAX;
+
 /// Per-chunk counts of the moving phase.
 #[derive(Clone, Copy, Debug, Default)]
 struct MoveCounts {
     leaked: usize,
+    over_top: usize,
     exited: [usize; MAX_OPENINGS],
 }
 
@@ -83,6 +87,8 @@ pub struct Solver {
     pub escaped: usize,
     /// Cumulative particles out through each opening.
     pub outflow: [usize; MAX_OPENINGS],
+    /// Cumulative particles that splashed over the top of an open tank's walls.
+    pub over_top: usize,
     initial_dt: f32,
     bounds: StepBounds,
     scratch: Scratch,
@@ -206,6 +212,7 @@ impl Solver {
             retired: 0,
             escaped: 0,
             outflow: [0; MAX_OPENINGS],
+            over_top: 0,
             initial_dt: 0.0,
             bounds: StepBounds::empty(),
             scratch: Scratch::default(),
@@ -311,7 +318,7 @@ impl Solver {
         let n = p.n_active;
         let half = 0.5 * dt;
         let geo = &self.geometry;
-        let openings = geo.has_openings();
+        let track = geo.tracks_exits();
         let n_chunks = n.div_ceil(CHUNK_ROWS);
         self.scratch.moves.clear();
         self.scratch.moves.resize(n_chunks, MoveCounts::default());
@@ -330,9 +337,13 @@ impl Solver {
                     }
                     match geo.classify(x[k]) {
                         Where::Inside => {}
-                        Where::ThroughOpening(o) if openings => {
+                        Where::ThroughOpening(o) if track => {
                             exited[k] = o as u8 + 1;
                             counts.exited[o] += 1;
+                        }
+                        Where::OverTop if track => {
+                            exited[k] = OVER_TOP;
+                            counts.over_top += 1;
                         }
                         _ => {
                             // A leak: count it and take the particle out of the domain.
@@ -344,6 +355,7 @@ impl Solver {
             });
         for c in &self.scratch.moves {
             self.escaped += c.leaked;
+            self.over_top += c.over_top;
             for o in 0..MAX_OPENINGS {
                 self.outflow[o] += c.exited[o];
             }
@@ -376,7 +388,7 @@ impl Solver {
         permute(&mut p.rho[..n], perm, &mut s.f);
         permute(&mut p.drho[..n], perm, &mut s.f);
         permute(&mut p.id[..n], perm, &mut s.u);
-        if self.geometry.has_openings() {
+        if self.geometry.tracks_exits() {
             permute(&mut p.exited[..n], perm, &mut s.b);
         }
         let gone = n - inside;

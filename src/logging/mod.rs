@@ -1,0 +1,478 @@
+//! Logging a run to the Rerun viewer: [`open_stream`] turns the `--spawn`, `--connect`,
+//! `--save` and `--headless` flags into a recording stream, [`RerunLogger`] observes the
+//! solver (a [`crate::driver::Observer`]) and logs particles, walls, statistics, phase
+//! timings and events under one entity root per run (`rcut`, `knn`, …), and
+//! [`blueprint_single`] / [`blueprint_compare`] lay the viewer out.
+//!
+//! Entities of a run `<run>` (timelines `step` = `solver.step` and `sim_time` = simulated
+//! seconds):
+//!
+//! | entity | archetype | when |
+//! |---|---|---|
+//! | `<run>` | `ViewCoordinates` (right-handed, z up) | static |
+//! | `<run>/particles` | `Points3D` coloured by density (cool-warm over `density_range`), radius ½·dx, plus per-point `density`, `pressure`, `neighbors`, `cutoff` values (`AnyValues`, shown on hover/selection) | every frame |
+//! | `<run>/cutoff` | `Points3D` coloured by cut-off radius (viridis over [0.8, 1.6]·rcut) | every frame in knn mode; once (at the switch/start) in rcut mode, where it is constant |
+//! | `<run>/walls` | `Points3D`, grey, radius ¼·dx; walls inside the computational box, every k-th one above [`MAX_WALL_POINTS`] | static, once |
+//! | `<run>/pressure_oscillation` | `Points3D` coloured by `z_i` (see [`zero_energy`]) over [0, 1] | every frame |
+//! | `<run>/energy/kinetic`, `<run>/timing/<phase>` (ms per step, averaged over the steps since the previous frame), `<run>/neighbors/{mean,min,max}`, `<run>/cutoff/{mean,min,max}`, `<run>/density/{min,max}`, `<run>/dt`, `<run>/knn/{fewer_than_n,beyond_cell}`, `<run>/probes/<name>`, `<run>/pressure_noise` | `Scalars` (named by a static `SeriesLines`) | every frame |
+//! | `<run>/events` | `TextLog` | blow-up, retirements, end of the run, [`RerunLogger::log_event`] |
+//! | `<run>/density_range` | `TextDocument` stating the colour ranges | static, once |
+//!
+//! A *frame* is logged at the start, then every `every` steps (if `every > 0`) or every
+//! `1/fps` simulated seconds, and at the end of the run.
+
+pub mod blueprint;
+pub mod colormap;
+pub mod sinks;
+pub mod zero_energy;
+
+pub use blueprint::{blueprint_compare, blueprint_single, send_blueprint};
+pub use sinks::{SinkOptions, check_save_path, default_recording_path, open_stream};
+
+use crate::driver::{Observer, Outcome};
+use crate::neighbors::Method;
+use crate::solver::{PHASE_NAMES, Phase, PhaseTimes, Solver, stats::neighbor_count};
+use rerun::external::arrow::array::{ArrayRef, Float32Array, UInt32Array};
+use rerun::{
+    AnyValues, AsComponents, Color, Points3D, RecordingStream, Scalars, SeriesLines, TextDocument,
+    TextLog, ViewCoordinates,
+};
+use std::sync::Arc;
+
+/// How long [`Observer::finished`] waits for the sinks (a viewer that went away must not
+/// hang the end of a run; the file sink is done long before).
+pub const FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Wall particles logged at most (every k-th wall above this).
+pub const MAX_WALL_POINTS: usize = 200_000;
+
+/// Cut-off colour range, as multiples of the rcut setting.
+pub const CUTOFF_RANGE: (f32, f32) = (0.8, 1.6);
+
+/// Level of an event; the viewer's `TextLogLevel` names.
+pub mod level {
+    /// Information.
+    pub const INFO: &str = "INFO";
+    /// Something worth a look.
+    pub const WARN: &str = "WARN";
+    /// A failure.
+    pub const ERROR: &str = "ERROR";
+}
+
+/// How often and how the logger logs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LogOptions {
+    /// Log a frame every `every` steps; 0 = by `fps`.
+    pub every: u64,
+    /// Frames per simulated second when `every == 0` (60 = a real-time replay at 60 fps).
+    pub fps: f64,
+    /// Density colour range (kg/m³), clamped at both ends.
+    pub density_range: (f32, f32),
+}
+
+impl Default for LogOptions {
+    fn default() -> Self {
+        LogOptions {
+            every: 0,
+            fps: 60.0,
+            density_range: (995.0, 1005.0),
+        }
+    }
+}
+
+/// Logs a run to a Rerun recording stream under the entity root `run`.
+pub struct RerunLogger {
+    rec: RecordingStream,
+    run: String,
+    opts: LogOptions,
+    next_frame_time: f64,
+    last_frame_step: Option<u64>,
+    phase_sum: PhaseTimes,
+    phase_steps: u64,
+    last_retired: usize,
+    /// rcut (method, value) for which the constant cut-off colouring was logged.
+    constant_cutoff: Option<f32>,
+    statics_done: bool,
+    noise: Vec<f32>,
+    errors: usize,
+}
+
+fn rgb(c: [u8; 3]) -> Color {
+    Color::from_rgb(c[0], c[1], c[2])
+}
+
+fn xyz(p: &glam::Vec3A) -> [f32; 3] {
+    [p.x, p.y, p.z]
+}
+
+impl RerunLogger {
+    /// A logger for `rec`; `run` is the entity root (default: the method name).
+    pub fn new(rec: RecordingStream, run: impl Into<String>, opts: LogOptions) -> RerunLogger {
+        RerunLogger {
+            rec,
+            run: run.into().trim_matches('/').to_string(),
+            opts,
+            next_frame_time: f64::NEG_INFINITY,
+            last_frame_step: None,
+            phase_sum: PhaseTimes::default(),
+            phase_steps: 0,
+            last_retired: 0,
+            constant_cutoff: None,
+            statics_done: false,
+            noise: Vec::new(),
+            errors: 0,
+        }
+    }
+
+    /// The entity root.
+    pub fn run(&self) -> &str {
+        &self.run
+    }
+
+    /// The recording stream.
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
+    }
+
+    /// The `z_i` of the last logged frame (see [`zero_energy`]).
+    pub fn last_oscillation(&self) -> &[f32] {
+        &self.noise
+    }
+
+    fn path(&self, leaf: &str) -> String {
+        format!("{}/{leaf}", self.run)
+    }
+
+    fn check(&mut self, r: rerun::RecordingStreamResult<()>) {
+        if let Err(e) = r {
+            if self.errors == 0 {
+                eprintln!("sphlab: rerun logging failed: {e}");
+            }
+            self.errors += 1;
+        }
+    }
+
+    fn set_time(&self, solver: &Solver) {
+        self.rec.set_time_sequence("step", solver.step as i64);
+        self.rec.set_duration_secs("sim_time", solver.time);
+    }
+
+    /// Log an event (e.g. a method or parameter switched from the GUI) at the solver's
+    /// current step; `level` is one of [`level`]'s names ("INFO", "WARN", "ERROR", …).
+    pub fn log_event(&mut self, solver: &Solver, text: &str, level: &str) {
+        self.set_time(solver);
+        let r = self.rec.log(
+            self.path("events"),
+            &TextLog::new(text.to_string()).with_level(level.to_string()),
+        );
+        self.check(r);
+    }
+
+    fn scalar(&mut self, leaf: &str, v: f64) {
+        let r = self.rec.log(self.path(leaf), &Scalars::single(v));
+        self.check(r);
+    }
+
+    fn name_series(&mut self, leaf: &str) {
+        let name = format!("{} {}", self.run, leaf.replace('/', " "));
+        let r = self
+            .rec
+            .log_static(self.path(leaf), &SeriesLines::new().with_names([name]));
+        self.check(r);
+    }
+
+    fn log_statics(&mut self, solver: &Solver) {
+        self.statics_done = true;
+        let r = self
+            .rec
+            .log_static(self.run.clone(), &ViewCoordinates::RIGHT_HAND_Z_UP());
+        self.check(r);
+
+        // Walls: inside the computational box only, subsampled above MAX_WALL_POINTS.
+        let g = &solver.geometry;
+        let (lo, hi) = (g.domain_lo, g.domain_hi);
+        let inside: Vec<[f32; 3]> = solver
+            .particles
+            .wall_positions()
+            .iter()
+            .filter(|p| p.cmpge(lo).all() && p.cmple(hi).all())
+            .map(xyz)
+            .collect();
+        let stride = inside.len().div_ceil(MAX_WALL_POINTS).max(1);
+        let walls: Vec<[f32; 3]> = inside.into_iter().step_by(stride).collect();
+        let r = self.rec.log_static(
+            self.path("walls"),
+            &Points3D::new(walls)
+                .with_colors([Color::from_rgb(150, 150, 150)])
+                .with_radii([0.25 * solver.spacing]),
+        );
+        self.check(r);
+
+        let (dlo, dhi) = self.opts.density_range;
+        let rc = solver.search.settings.rcut;
+        let text = format!(
+            "# Colour ranges of `{run}`\n\n\
+             * `{run}/particles`: density, cool-warm (blue → grey → red) over [{dlo}, {dhi}] kg/m³, clamped.\n\
+             * `{run}/cutoff`: cut-off radius, viridis over [{:.5}, {:.5}] m = [{}, {}] × rcut ({rc:.5} m), clamped.\n\
+             * `{run}/pressure_oscillation`: z = |p − p̃| / (ρ0 g H), viridis over [0, 1].\n\
+             * walls: grey{}.\n",
+            CUTOFF_RANGE.0 * rc,
+            CUTOFF_RANGE.1 * rc,
+            CUTOFF_RANGE.0,
+            CUTOFF_RANGE.1,
+            if stride > 1 {
+                format!(", every {stride}th wall particle")
+            } else {
+                String::new()
+            },
+            run = self.run,
+        );
+        let r = self.rec.log_static(
+            self.path("density_range"),
+            &TextDocument::from_markdown(text),
+        );
+        self.check(r);
+
+        let mut leaves: Vec<String> = vec![
+            "energy/kinetic".into(),
+            "neighbors/mean".into(),
+            "neighbors/min".into(),
+            "neighbors/max".into(),
+            "cutoff/mean".into(),
+            "cutoff/min".into(),
+            "cutoff/max".into(),
+            "density/min".into(),
+            "density/max".into(),
+            "dt".into(),
+            "knn/fewer_than_n".into(),
+            "knn/beyond_cell".into(),
+            "pressure_noise".into(),
+        ];
+        leaves.extend(PHASE_NAMES.iter().map(|p| format!("timing/{p}")));
+        leaves.extend(
+            solver
+                .probes
+                .specs()
+                .iter()
+                .map(|p| format!("probes/{}", p.name())),
+        );
+        for l in &leaves {
+            self.name_series(l);
+        }
+    }
+
+    fn cutoff_points(&self, solver: &Solver) -> Points3D {
+        let p = &solver.particles;
+        let n = p.n_active;
+        let rc = solver.search.settings.rcut;
+        let range = (CUTOFF_RANGE.0 * rc, CUTOFF_RANGE.1 * rc);
+        Points3D::new(p.pos[..n].iter().map(xyz))
+            .with_colors(
+                p.cutoff[..n]
+                    .iter()
+                    .map(|&c| rgb(colormap::viridis(colormap::normalize(c, range)))),
+            )
+            .with_radii([0.5 * solver.spacing])
+    }
+
+    /// Log one frame of the solver's current state.
+    pub fn log_frame(&mut self, solver: &mut Solver) {
+        if !self.statics_done {
+            self.log_statics(solver);
+        }
+        // The probes' time goes into the `stats` phase of this step: count it too.
+        let before = solver.phases[Phase::Stats];
+        let probes = solver.evaluate_probes();
+        if self.phase_steps > 0 {
+            self.phase_sum[Phase::Stats] += solver.phases[Phase::Stats] - before;
+        }
+        self.set_time(solver);
+        let run = self.run.clone();
+        let p = &solver.particles;
+        let n = p.n_active;
+        let radius = 0.5 * solver.spacing;
+
+        // Particles coloured by density, with per-point values.
+        let dr = self.opts.density_range;
+        let points = Points3D::new(p.pos[..n].iter().map(xyz))
+            .with_colors(
+                p.rho[..n]
+                    .iter()
+                    .map(|&r| rgb(colormap::coolwarm(colormap::normalize(r, dr)))),
+            )
+            .with_radii([radius]);
+        let nb: Vec<u32> = (0..n).map(|i| neighbor_count(&solver.search, i)).collect();
+        let values = AnyValues::default()
+            .with_component_from_data(
+                "density",
+                Arc::new(Float32Array::from(p.rho[..n].to_vec())) as ArrayRef,
+            )
+            .with_component_from_data(
+                "pressure",
+                Arc::new(Float32Array::from(p.pressure[..n].to_vec())) as ArrayRef,
+            )
+            .with_component_from_data("neighbors", Arc::new(UInt32Array::from(nb)) as ArrayRef)
+            .with_component_from_data(
+                "cutoff",
+                Arc::new(Float32Array::from(p.cutoff[..n].to_vec())) as ArrayRef,
+            );
+        let r = self.rec.log(
+            format!("{run}/particles"),
+            &[&points as &dyn AsComponents, &values],
+        );
+        self.check(r);
+
+        // Cut-off colouring: per frame in knn mode, once per rcut value in rcut mode.
+        let settings = solver.search.settings;
+        let log_cutoff = match settings.method {
+            Method::Knn => {
+                self.constant_cutoff = None;
+                true
+            }
+            Method::Rcut => self.constant_cutoff != Some(settings.rcut),
+        };
+        if log_cutoff {
+            let pts = self.cutoff_points(solver);
+            let r = self.rec.log(format!("{run}/cutoff"), &pts);
+            self.check(r);
+            if settings.method == Method::Rcut {
+                self.constant_cutoff = Some(settings.rcut);
+            }
+        }
+
+        // Zero-energy-mode indicator.
+        let noise = zero_energy::pressure_noise(solver, &mut self.noise);
+        let pts = Points3D::new(solver.particles.pos[..n].iter().map(xyz))
+            .with_colors(self.noise.iter().map(|&z| rgb(colormap::viridis(z))))
+            .with_radii([radius]);
+        let r = self.rec.log(format!("{run}/pressure_oscillation"), &pts);
+        self.check(r);
+
+        // Statistics.
+        let s = solver.stats;
+        self.scalar("energy/kinetic", s.kinetic_energy);
+        self.scalar("neighbors/mean", s.neighbors_mean);
+        self.scalar("neighbors/min", s.neighbors_min as f64);
+        self.scalar("neighbors/max", s.neighbors_max as f64);
+        self.scalar("cutoff/mean", s.cutoff_mean);
+        self.scalar("cutoff/min", s.cutoff_min as f64);
+        self.scalar("cutoff/max", s.cutoff_max as f64);
+        self.scalar("density/min", s.density_min as f64);
+        self.scalar("density/max", s.density_max as f64);
+        self.scalar("dt", s.dt as f64);
+        self.scalar("knn/fewer_than_n", s.knn.fewer_than_n as f64);
+        self.scalar("knn/beyond_cell", s.knn.beyond_cell as f64);
+        self.scalar("pressure_noise", noise);
+        let names: Vec<String> = solver
+            .probes
+            .specs()
+            .iter()
+            .map(|p| p.name().to_string())
+            .collect();
+        for (name, v) in names.iter().zip(probes) {
+            self.scalar(&format!("probes/{name}"), v);
+        }
+
+        // Phase timings, averaged over the steps since the previous frame.
+        if self.phase_steps > 0 {
+            let k = self.phase_steps as f64;
+            let avg = self.phase_sum;
+            for (ph, name) in PHASE_NAMES.iter().enumerate() {
+                self.scalar(&format!("timing/{name}"), 1e3 * avg.0[ph] / k);
+            }
+        }
+        self.phase_sum = PhaseTimes::default();
+        self.phase_steps = 0;
+
+        // Retirements since the previous frame.
+        if solver.retired > self.last_retired {
+            let text = format!(
+                "{} particle(s) retired (left the domain or the tank); {} in total, {} active",
+                solver.retired - self.last_retired,
+                solver.retired,
+                solver.particles.n_active
+            );
+            self.last_retired = solver.retired;
+            self.log_event(solver, &text, level::INFO);
+        }
+        self.last_frame_step = Some(solver.step);
+    }
+
+    fn frame_due(&self, solver: &Solver) -> bool {
+        if self.opts.every > 0 {
+            solver.step % self.opts.every == 0
+        } else {
+            solver.time >= self.next_frame_time - 1e-12
+        }
+    }
+
+    fn advance_frame_time(&mut self, solver: &Solver) {
+        if self.opts.every == 0 {
+            let dt = if self.opts.fps > 0.0 {
+                1.0 / self.opts.fps
+            } else {
+                0.0
+            };
+            self.next_frame_time = if self.next_frame_time.is_finite() {
+                let mut t = self.next_frame_time;
+                while t <= solver.time + 1e-12 && dt > 0.0 {
+                    t += dt;
+                }
+                if dt == 0.0 { solver.time } else { t }
+            } else {
+                solver.time + dt
+            };
+        }
+    }
+}
+
+impl Observer for RerunLogger {
+    fn started(&mut self, solver: &mut Solver) {
+        self.last_retired = solver.retired;
+        self.log_event(
+            solver,
+            &format!(
+                "start: {} active fluid particles, {} wall particles, method {}",
+                solver.particles.n_active,
+                solver.particles.n_wall,
+                solver.search.settings.method.name()
+            ),
+            level::INFO,
+        );
+        self.log_frame(solver);
+        self.next_frame_time = f64::NEG_INFINITY;
+        self.advance_frame_time(solver);
+    }
+
+    fn stepped(&mut self, solver: &mut Solver, _sampled: bool) {
+        self.phase_sum += solver.phases;
+        self.phase_steps += 1;
+        if self.frame_due(solver) {
+            self.log_frame(solver);
+            self.advance_frame_time(solver);
+        }
+    }
+
+    fn finished(&mut self, solver: &mut Solver, outcome: &Outcome) {
+        if self.last_frame_step != Some(solver.step) {
+            self.log_frame(solver);
+        }
+        if let Some(b) = &outcome.blew_up {
+            self.log_event(solver, &b.to_string(), level::ERROR);
+        } else if outcome.interrupted {
+            self.log_event(solver, "interrupted", level::WARN);
+        } else {
+            self.log_event(
+                solver,
+                &format!(
+                    "run completed at step {} (t = {:.6} s)",
+                    solver.step, solver.time
+                ),
+                level::INFO,
+            );
+        }
+        if let Err(e) = self.rec.flush_with_timeout(FLUSH_TIMEOUT) {
+            eprintln!("sphlab: flushing the recording: {e}");
+        }
+    }
+}

@@ -1,0 +1,163 @@
+//! The fast neighbour searches must equal the O(n²) reference on random and jittered
+//! lattice clouds, for rcut and for knn with `exact`, at cell factors 1.0 and 1.26.
+
+use glam::Vec3A;
+use proptest::prelude::*;
+use sphlab::neighbors::cloud::search_cloud;
+use sphlab::neighbors::{Method, NeighborSettings, brute, radius_for_count};
+
+/// `n` points uniformly in a box of edge `edge`.
+fn random_cloud(n: usize, edge: f32, seed: u64) -> Vec<Vec3A> {
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407)
+        | 1;
+    let mut next = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 40) as f32 / (1u64 << 24) as f32
+    };
+    (0..n)
+        .map(|_| Vec3A::new(next(), next(), next()) * edge)
+        .collect()
+}
+
+/// A `k³` lattice of spacing `d` jittered by up to `jitter·d` on each axis.
+fn jittered_lattice(k: usize, d: f32, jitter: f32, seed: u64) -> Vec<Vec3A> {
+    let noise = random_cloud(k * k * k, 1.0, seed);
+    let mut pts = Vec::new();
+    for z in 0..k {
+        for y in 0..k {
+            for x in 0..k {
+                let j = noise[pts.len()] * 2.0 - Vec3A::ONE;
+                pts.push((Vec3A::new(x as f32, y as f32, z as f32) + j * jitter) * d);
+            }
+        }
+    }
+    pts
+}
+
+fn settings(
+    method: Method,
+    n: usize,
+    rcut: f32,
+    cell_factor: f32,
+    exact: bool,
+) -> NeighborSettings {
+    NeighborSettings {
+        method,
+        neighbors: n,
+        rcut,
+        cell_factor,
+        exact,
+    }
+}
+
+fn check_rcut(points: &[Vec3A], r: f32, cell_factor: f32) {
+    let got = search_cloud(
+        points,
+        settings(Method::Rcut, 35, r, cell_factor, false),
+        1.0,
+    );
+    let want = brute::rcut(points, r);
+    assert_eq!(got.interactions, want, "rcut lists differ from brute force");
+    for (i, l) in got.interactions.iter().enumerate() {
+        for &j in l {
+            assert!(
+                got.interactions[j as usize]
+                    .binary_search(&(i as u32))
+                    .is_ok(),
+                "rcut lists not symmetric"
+            );
+        }
+    }
+}
+
+fn check_knn_exact(points: &[Vec3A], n: usize, volume: f32, cell_factor: f32) {
+    let got = search_cloud(
+        points,
+        settings(Method::Knn, n, 0.0, cell_factor, true),
+        volume,
+    );
+    let (want, want_cut) = brute::knn(points, n);
+    assert_eq!(
+        got.nearest, want,
+        "knn (exact) lists differ from the true N nearest"
+    );
+    for (a, b) in got.cutoff.iter().zip(&want_cut) {
+        assert!((a - b).abs() <= 1e-5 * b.max(1e-6), "cut-off {a} vs {b}");
+    }
+    let union = brute::union(points, &got.cutoff);
+    assert_eq!(
+        got.interactions, union,
+        "knn interaction sets differ from the union of both directions"
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+
+    #[test]
+    fn rcut_equals_brute_force_on_random_clouds(n in 50usize..600, seed in any::<u64>(), r in 0.08f32..0.25, big in any::<bool>()) {
+        let pts = random_cloud(n, 1.0, seed);
+        check_rcut(&pts, r, if big { 1.26 } else { 1.0 });
+    }
+
+    #[test]
+    fn rcut_equals_brute_force_on_jittered_lattices(k in 4usize..10, seed in any::<u64>(), ratio in 1.5f32..2.6, big in any::<bool>()) {
+        let d = 0.01;
+        let pts = jittered_lattice(k, d, 0.1, seed);
+        check_rcut(&pts, ratio * d, if big { 1.26 } else { 1.0 });
+    }
+
+    #[test]
+    fn knn_exact_equals_brute_force_on_random_clouds(n in 60usize..500, seed in any::<u64>(), nn in 2usize..60, big in any::<bool>()) {
+        let pts = random_cloud(n, 1.0, seed);
+        check_knn_exact(&pts, nn.min(n), 1.0 / n as f32, if big { 1.26 } else { 1.0 });
+    }
+
+    #[test]
+    fn knn_exact_equals_brute_force_on_jittered_lattices(k in 5usize..9, seed in any::<u64>(), nn in prop::sample::select(vec![20usize, 35, 55]), big in any::<bool>()) {
+        let d = 0.01;
+        let pts = jittered_lattice(k, d, 0.1, seed);
+        check_knn_exact(&pts, nn, d * d * d, if big { 1.26 } else { 1.0 });
+    }
+}
+
+#[test]
+fn smaller_cells_scan_more_rings_and_stay_exact() {
+    let pts = random_cloud(400, 1.0, 7);
+    check_rcut(&pts, 0.2, 0.5);
+    check_rcut(&pts, 0.2, 0.34);
+}
+
+#[test]
+fn knn_reports_inexact_particles_and_exact_widens_them() {
+    // A sparse cloud with small cells: many N-th neighbours lie beyond L.
+    let pts = random_cloud(300, 1.0, 11);
+    let v = 1.0 / 300.0;
+    let loose = search_cloud(&pts, settings(Method::Knn, 35, 0.0, 1.0, false), v);
+    let cell = radius_for_count(35, v);
+    let beyond = loose.cutoff.iter().filter(|&&c| c > cell).count();
+    assert_eq!(loose.report.beyond_cell, beyond);
+    assert!(
+        beyond > 0,
+        "the test cloud should have particles beyond one cell"
+    );
+    let exact = search_cloud(&pts, settings(Method::Knn, 35, 0.0, 1.0, true), v);
+    assert!(exact.report.widened > 0);
+    // Non-exact lists may only be worse than the true N nearest (farther cut-off).
+    let (_, true_cut) = brute::knn(&pts, 35);
+    for (c, t) in loose.cutoff.iter().zip(&true_cut) {
+        assert!(*c >= t - 1e-6);
+    }
+}
+
+#[test]
+fn knn_with_fewer_candidates_than_n_counts_them() {
+    let pts = random_cloud(40, 1.0, 3);
+    let r = search_cloud(&pts, settings(Method::Knn, 35, 0.0, 0.3, false), 1.0 / 40.0);
+    assert!(r.report.fewer_than_n > 0);
+    assert!(r.nearest.iter().all(|l| l.len() <= 34));
+}
