@@ -131,7 +131,12 @@ pub struct RunArgs {
     #[command(flatten)]
     pub solver: SolverArgs,
     /// End time in seconds (default: the scenario's time.end).
-    #[arg(long, value_name = "T", conflicts_with = "steps")]
+    #[arg(
+        long,
+        value_name = "T",
+        conflicts_with = "steps",
+        allow_negative_numbers = true
+    )]
     pub end: Option<f64>,
     /// Number of steps instead of an end time.
     #[arg(long, value_name = "K")]

@@ -179,6 +179,13 @@ pub fn validate(s: &Scenario) -> Check {
             );
         }
     }
+    let est = super::build::estimate_particles(s);
+    if est > MAX_PARTICLES {
+        return fail(
+            "spacing",
+            format!("the scene would hold about {est:.3e} particles; use a larger spacing"),
+        );
+    }
     let rcut = s.resolved_rcut();
     let cell = match n.method {
         crate::neighbors::Method::Rcut => n.cell_factor * rcut,
@@ -196,7 +203,9 @@ pub fn validate(s: &Scenario) -> Check {
     if cell < 0.05 * dx || cells > 2.0e8 {
         return fail(
             "neighbors.cell_factor",
-            format!("the cell edge {cell} m gives {cells:.3e} cells; use a cell factor near 1"),
+            format!(
+                "the cell edge {cell} m gives {cells:.3e} cells over the domain; use a cell factor near 1"
+            ),
         );
     }
     positive(
@@ -248,13 +257,6 @@ pub fn validate(s: &Scenario) -> Check {
             Probe::Pressure { at, .. } => finite3(&format!("{key}.at"), *at)?,
             _ => {}
         }
-    }
-    let est = super::build::estimate_particles(s);
-    if est > MAX_PARTICLES {
-        return fail(
-            "spacing",
-            format!("the scene would hold about {est:.3e} particles; use a larger spacing"),
-        );
     }
     Ok(())
 }

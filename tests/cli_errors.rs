@@ -1,0 +1,267 @@
+//! Bad input never panics: every class of bad scenario file and bad flag gets one clear
+//! message naming the file and key, and exit code 2.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const GOOD: &str = r#"
+name = "tiny"
+spacing = 0.02
+[tank]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.2, 0.2]
+[[blocks]]
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.1]
+[time]
+end = 0.01
+"#;
+
+fn sphlab(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args(args)
+        .output()
+        .expect("binary runs");
+    let text =
+        String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
+    (out.status.code().unwrap_or(-1), text)
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Run `sphlab run FILE` on a file made from GOOD with `edit` applied; expect exit 2 and
+/// every `needle` in the message.
+fn bad_file(name: &str, edit: impl Fn(&str) -> String, needles: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), name, &edit(GOOD));
+    let (code, msg) = sphlab(&["run", f.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 2, "{name}: exit code {code}, output:\n{msg}");
+    assert!(
+        msg.contains(name),
+        "{name}: message does not name the file:\n{msg}"
+    );
+    for n in needles {
+        assert!(msg.contains(n), "{name}: message lacks `{n}`:\n{msg}");
+    }
+    assert!(!msg.contains("panicked"), "{name}: panicked:\n{msg}");
+}
+
+#[test]
+fn the_good_file_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "good.toml", GOOD);
+    let (code, msg) = sphlab(&["run", f.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{msg}");
+    assert!(msg.contains("force-density"));
+}
+
+#[test]
+fn syntax_error_names_the_line() {
+    bad_file(
+        "syntax.toml",
+        |g| g.replace("spacing = 0.02", "spacing = = 0.02"),
+        &["line 3"],
+    );
+}
+
+#[test]
+fn unknown_key() {
+    bad_file(
+        "unknown.toml",
+        |g| g.replace("[time]", "[time]\nstop = 3"),
+        &["unknown field `stop`"],
+    );
+}
+
+#[test]
+fn wrong_type() {
+    bad_file(
+        "type.toml",
+        |g| g.replace("spacing = 0.02", "spacing = \"fine\""),
+        &["spacing", "line 3"],
+    );
+}
+
+#[test]
+fn negative_spacing() {
+    bad_file(
+        "negative.toml",
+        |g| g.replace("spacing = 0.02", "spacing = -0.02"),
+        &["`spacing`", "> 0"],
+    );
+}
+
+#[test]
+fn empty_fluid() {
+    bad_file(
+        "empty.toml",
+        |g| {
+            g.replace(
+                "[[blocks]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.1, 0.1, 0.1]\n",
+                "",
+            )
+        },
+        &["`blocks`", "no fluid"],
+    );
+}
+
+#[test]
+fn fluid_outside_the_box() {
+    bad_file(
+        "outside.toml",
+        |g| g.replace("max = [0.1, 0.1, 0.1]", "max = [0.1, 0.1, 0.5]"),
+        &["`blocks.0`", "outside the tank"],
+    );
+}
+
+#[test]
+fn n_below_one() {
+    bad_file(
+        "n0.toml",
+        |g| g.to_owned() + "[neighbors]\ncount = 0\n",
+        &["`neighbors.count`", "at least 1"],
+    );
+}
+
+#[test]
+fn nan_value() {
+    bad_file(
+        "nan.toml",
+        |g| g.replace("end = 0.01", "end = nan"),
+        &["`time.end`"],
+    );
+}
+
+#[test]
+fn unknown_method_in_file() {
+    bad_file(
+        "method.toml",
+        |g| g.to_owned() + "[neighbors]\nmethod = \"octree\"\n",
+        &["octree", "rcut", "knn"],
+    );
+}
+
+fn good_path(dir: &Path) -> String {
+    write(dir, "good.toml", GOOD).to_str().unwrap().to_string()
+}
+
+fn bad_flags(extra: &[&str], needles: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let f = good_path(dir.path());
+    let mut args = vec!["run", f.as_str(), "--quiet"];
+    args.extend_from_slice(extra);
+    let (code, msg) = sphlab(&args);
+    assert_eq!(code, 2, "{extra:?}: exit {code}:\n{msg}");
+    for n in needles {
+        assert!(msg.contains(n), "{extra:?}: message lacks `{n}`:\n{msg}");
+    }
+    assert!(!msg.contains("panicked"), "{msg}");
+}
+
+#[test]
+fn bad_flags_exit_2_with_a_message() {
+    bad_flags(&["--neighbors", "0"], &["neighbors.count", "at least 1"]);
+    bad_flags(
+        &[
+            "--method",
+            "knn",
+            "--neighbors",
+            "500",
+            "--set",
+            "tank.walls=false",
+        ],
+        &["larger than the 125 particles"],
+    );
+    bad_flags(&["--cell-factor", "0"], &["neighbors.cell_factor", "> 0"]);
+    bad_flags(&["--cell-factor", "-1"], &["neighbors.cell_factor"]);
+    bad_flags(&["--rcut", "0"], &["neighbors.rcut"]);
+    bad_flags(&["--rcut", "-0.1"], &["neighbors.rcut"]);
+    bad_flags(
+        &["--rcut", "5"],
+        &["neighbors.rcut", "larger than the tank"],
+    );
+    bad_flags(&["--method", "octree"], &["octree", "rcut, knn"]);
+    bad_flags(&["--kernel", "gauss"], &["gauss", "cubic, wendland"]);
+    bad_flags(&["--threads", "0"], &["--threads"]);
+    bad_flags(&["--steps", "0"], &["--steps"]);
+    bad_flags(&["--end", "-1"], &["--end"]);
+    bad_flags(
+        &["--summary", "/nonexistent-dir/s.json"],
+        &["--summary", "does not exist"],
+    );
+    bad_flags(&["--set", "nokey"], &["KEY=VALUE"]);
+    bad_flags(&["--set", "fluid.colour=3"], &["unknown field `colour`"]);
+    bad_flags(&["--set", "spacing=0.00001"], &["spacing", "particles"]);
+}
+
+#[test]
+fn missing_scenario_file() {
+    let (code, msg) = sphlab(&["run", "/no/such/scene.toml"]);
+    assert_eq!(code, 2);
+    assert!(
+        msg.contains("/no/such/scene.toml") && msg.contains("cannot read"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn summary_has_the_documented_fields() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = good_path(dir.path());
+    let s = dir.path().join("s.json");
+    let (code, msg) = sphlab(&[
+        "run",
+        &f,
+        "--quiet",
+        "--steps",
+        "20",
+        "--summary",
+        s.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{msg}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&s).unwrap()).unwrap();
+    for k in [
+        "scenario",
+        "config",
+        "method",
+        "neighbors",
+        "rcut",
+        "cell_factor",
+        "kernel",
+        "steps",
+        "sim_time",
+        "wall_time",
+        "threads",
+    ] {
+        assert!(v.get(k).is_some(), "summary lacks {k}");
+    }
+    for k in ["fluid", "boundary", "active", "retired", "escaped"] {
+        assert!(
+            v["particles"].get(k).is_some(),
+            "summary lacks particles.{k}"
+        );
+    }
+    for k in [
+        "moving",
+        "collecting",
+        "neighbors",
+        "force-density",
+        "stats",
+    ] {
+        assert!(
+            v["phases"][k].as_f64().unwrap() >= 0.0,
+            "summary lacks phases.{k}"
+        );
+    }
+    assert_eq!(v["outcome"]["completed"], true);
+    assert!(v["outcome"]["blew_up"].is_null());
+    assert_eq!(v["steps"], 20);
+    let n = v["series"]["time"].as_array().unwrap().len();
+    for k in ["kinetic_energy", "mean_neighbors", "mean_cutoff"] {
+        assert_eq!(v["series"][k].as_array().unwrap().len(), n, "series.{k}");
+    }
+}
