@@ -172,3 +172,72 @@ pub fn run(
     }
     outcome
 }
+
+/// One run of a lockstep pair: its solver, series and observers.
+pub struct Lane<'a> {
+    /// The solver.
+    pub solver: &'a mut Solver,
+    /// Its sampled series.
+    pub series: &'a mut Series,
+    /// Its observers.
+    pub observers: Vec<&'a mut dyn Observer>,
+}
+
+/// Run several solvers in lockstep by simulated time (the one behind steps next), so that
+/// their frames line up on the `sim_time` timeline. Stops all when one blows up or the
+/// stop flag is set.
+pub fn run_lockstep(lanes: &mut [Lane<'_>], ctl: &Control) -> Vec<Outcome> {
+    let mut outcomes = vec![Outcome::default(); lanes.len()];
+    let mut next_sample = vec![0.0; lanes.len()];
+    for (k, l) in lanes.iter_mut().enumerate() {
+        l.series.sample(l.solver);
+        for o in l.observers.iter_mut() {
+            o.started(l.solver);
+        }
+        next_sample[k] = l.solver.time + ctl.sample_interval;
+    }
+    let done = |s: &Solver| match ctl.end {
+        End::Time(t) => s.time >= t - 1e-12,
+        End::Steps(n) => s.step >= n,
+    };
+    let mut failed = false;
+    loop {
+        let behind = lanes
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| !done(l.solver))
+            .min_by(|a, b| a.1.solver.time.total_cmp(&b.1.solver.time))
+            .map(|(k, _)| k);
+        let Some(k) = behind else { break };
+        if ctl.stop.load(Ordering::Relaxed) {
+            outcomes.iter_mut().for_each(|o| o.interrupted = true);
+            break;
+        }
+        let l = &mut lanes[k];
+        let result = l.solver.step();
+        let last = done(l.solver) || result.is_err();
+        let sampled = last || l.solver.time >= next_sample[k] - 1e-12 || ctl.sample_interval == 0.0;
+        if sampled {
+            l.series.sample(l.solver);
+            while next_sample[k] <= l.solver.time + 1e-12 && ctl.sample_interval > 0.0 {
+                next_sample[k] += ctl.sample_interval;
+            }
+        }
+        for o in l.observers.iter_mut() {
+            o.stepped(l.solver, sampled);
+        }
+        if let Err(b) = result {
+            outcomes[k].blew_up = Some(b);
+            failed = true;
+            break;
+        }
+    }
+    for (k, l) in lanes.iter_mut().enumerate() {
+        let o = &mut outcomes[k];
+        o.completed = !failed && !o.interrupted && done(l.solver);
+        for obs in l.observers.iter_mut() {
+            obs.finished(l.solver, o);
+        }
+    }
+    outcomes
+}

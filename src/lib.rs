@@ -7,9 +7,12 @@
 //! [`scenario`] (scene files), [`cli`] (the `sphlab` command). Logging and the user
 //! interface observe the solver from outside.
 
+pub mod analysis;
 pub mod cli;
 pub mod driver;
+pub mod logging;
 pub mod neighbors;
+pub mod report;
 pub mod scenario;
 pub mod solver;
 pub mod sph;

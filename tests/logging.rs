@@ -1,15 +1,11 @@
 //! The Rerun logger: what it writes, read back with the SDK's own decoder.
 
-// Until `src/lib.rs` declares `pub mod logging;`, the module is compiled into this test
-// crate; it refers to the library through `crate::{driver, neighbors, solver, sph}`, which
-// the re-exports below provide.
-pub use sphlab::{driver, neighbors, scenario, solver, sph};
-#[allow(dead_code, unused_imports)]
-#[path = "../src/logging/mod.rs"]
-mod logging;
+use sphlab::analysis::zero_energy;
+use sphlab::logging;
+use sphlab::{driver, scenario, solver};
 
 use driver::{Control, End, Observer, Series};
-use logging::{LogOptions, RerunLogger, SinkOptions, zero_energy};
+use logging::{LogOptions, RerunLogger, SinkOptions};
 use rerun::log::{Chunk, LogMsg};
 use solver::Solver;
 use std::collections::BTreeMap;

@@ -1,7 +1,11 @@
 //! The `sphlab` command line.
 
+pub mod compare;
+pub mod logargs;
 pub mod run;
 pub mod summary;
+
+pub use logargs::LogArgs;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -25,8 +29,11 @@ pub struct Cli {
 /// Subcommands.
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// Run a scenario headless and report the five phase times.
+    /// Run a scenario, log it to Rerun (a recording in recordings/ unless told otherwise)
+    /// and report the five phase times.
     Run(RunArgs),
+    /// Run two solvers from the same initial state in lockstep and log both side by side.
+    Compare(compare::CompareArgs),
 }
 
 /// Neighbour method on the command line.
@@ -150,6 +157,9 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Where and how to log.
+    #[command(flatten)]
+    pub log: LogArgs,
 }
 
 /// Parse the command line and run; returns the exit code.
@@ -164,6 +174,7 @@ pub fn main() -> i32 {
     };
     match cli.command {
         Some(Command::Run(args)) => run::run(args),
+        Some(Command::Compare(args)) => compare::compare(args),
         None => {
             eprintln!(
                 "sphlab: give a command, e.g. `sphlab run scenarios/dam_break.toml` (see --help)"

@@ -2,6 +2,7 @@
 
 use super::{EXIT_BLEW_UP, EXIT_INTERRUPTED, RunArgs, SolverArgs, bad_input, summary};
 use crate::driver::{self, Control, End, Series};
+use crate::logging::{self, RerunLogger};
 use crate::scenario::{self, Scenario};
 use crate::solver::{PHASE_NAMES, Solver};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -22,15 +23,15 @@ pub fn load_scenario(args: &SolverArgs) -> Result<Scenario, String> {
 pub fn check_memory(s: &Scenario) -> Result<(), String> {
     let n = scenario::build::estimate_particles(s);
     let need = n * BYTES_PER_PARTICLE;
-    if let Some(avail) = available_memory() {
-        if need > 0.8 * avail {
-            return Err(format!(
-                "key `spacing`: the scene would hold about {n:.3e} particles and need about {:.1} GiB, \
+    if let Some(avail) = available_memory()
+        && need > 0.8 * avail
+    {
+        return Err(format!(
+            "key `spacing`: the scene would hold about {n:.3e} particles and need about {:.1} GiB, \
                  more than the {:.1} GiB of memory available; use a larger spacing",
-                need / 2f64.powi(30),
-                avail / 2f64.powi(30)
-            ));
-        }
+            need / 2f64.powi(30),
+            avail / 2f64.powi(30)
+        ));
     }
     Ok(())
 }
@@ -168,11 +169,15 @@ pub fn run(args: RunArgs) -> i32 {
     if let Err(e) = check_memory(&scenario) {
         return bad_input(format!("{}: {e}", args.solver.scenario.display()));
     }
-    if let Some(p) = &args.summary {
-        if let Err(e) = check_writable(p, "--summary") {
-            return bad_input(e);
-        }
+    if let Some(p) = &args.summary
+        && let Err(e) = check_writable(p, "--summary")
+    {
+        return bad_input(e);
     }
+    let log_opts = match args.log.check() {
+        Ok(o) => o,
+        Err(e) => return bad_input(e),
+    };
     let pool = match thread_pool(args.threads) {
         Ok(p) => p,
         Err(e) => return bad_input(e),
@@ -200,12 +205,28 @@ pub fn run(args: RunArgs) -> i32 {
             sample_interval: scenario.output.sample_interval,
             stop: interrupt_flag(),
         };
+        let method = st.method.name();
+        let mut logger = match args.log.open(&format!("{}-{method}", scenario.name)) {
+            Ok(Some(rec)) => {
+                if let Err(e) = logging::send_blueprint(&rec, &logging::blueprint_single(method)) {
+                    eprintln!("warning: {e}");
+                }
+                Some(RerunLogger::new(rec, method, log_opts))
+            }
+            Ok(None) => None,
+            Err(e) => return bad_input(e),
+        };
         let mut series = Series::for_solver(&solver);
         let mut bar = Progress::new(end, args.quiet);
         let start = Instant::now();
-        let outcome = driver::run(&mut solver, &ctl, &mut series, &mut [&mut bar]);
+        let outcome = match logger.as_mut() {
+            Some(l) => driver::run(&mut solver, &ctl, &mut series, &mut [&mut bar, l]),
+            None => driver::run(&mut solver, &ctl, &mut series, &mut [&mut bar]),
+        };
         let wall = start.elapsed().as_secs_f64();
         bar.finish();
+        // Dropping the last handle of the stream writes the .rrd footer.
+        drop(logger);
         println!(
             "{} steps, t = {:.4} s, {:.2} s wall, {:.1} steps/s, {} active / {} retired / {} escaped",
             solver.step,
@@ -269,7 +290,7 @@ impl Progress {
 
 impl driver::Observer for Progress {
     fn stepped(&mut self, s: &mut Solver, _sampled: bool) {
-        if s.step % 16 != 0 {
+        if !s.step.is_multiple_of(16) {
             return;
         }
         match self.end {

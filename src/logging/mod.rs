@@ -13,7 +13,7 @@
 //! | `<run>/particles` | `Points3D` coloured by density (cool-warm over `density_range`), radius ½·dx, plus per-point `density`, `pressure`, `neighbors`, `cutoff` values (`AnyValues`, shown on hover/selection) | every frame |
 //! | `<run>/cutoff` | `Points3D` coloured by cut-off radius (viridis over [0.8, 1.6]·rcut) | every frame in knn mode; once (at the switch/start) in rcut mode, where it is constant |
 //! | `<run>/walls` | `Points3D`, grey, radius ¼·dx; walls inside the computational box, every k-th one above [`MAX_WALL_POINTS`] | static, once |
-//! | `<run>/pressure_oscillation` | `Points3D` coloured by `z_i` (see [`zero_energy`]) over [0, 1] | every frame |
+//! | `<run>/pressure_oscillation` | `Points3D` coloured by `z_i` (see [`crate::analysis::zero_energy`]) over [0, 1] | every frame |
 //! | `<run>/energy/kinetic`, `<run>/timing/<phase>` (ms per step, averaged over the steps since the previous frame), `<run>/neighbors/{mean,min,max}`, `<run>/cutoff/{mean,min,max}`, `<run>/density/{min,max}`, `<run>/dt`, `<run>/knn/{fewer_than_n,beyond_cell}`, `<run>/probes/<name>`, `<run>/pressure_noise` | `Scalars` (named by a static `SeriesLines`) | every frame |
 //! | `<run>/events` | `TextLog` | blow-up, retirements, end of the run, [`RerunLogger::log_event`] |
 //! | `<run>/density_range` | `TextDocument` stating the colour ranges | static, once |
@@ -24,11 +24,11 @@
 pub mod blueprint;
 pub mod colormap;
 pub mod sinks;
-pub mod zero_energy;
 
 pub use blueprint::{blueprint_compare, blueprint_single, send_blueprint};
 pub use sinks::{SinkOptions, check_save_path, default_recording_path, open_stream};
 
+use crate::analysis::zero_energy;
 use crate::driver::{Observer, Outcome};
 use crate::neighbors::Method;
 use crate::solver::{PHASE_NAMES, Phase, PhaseTimes, Solver, stats::neighbor_count};
@@ -134,7 +134,7 @@ impl RerunLogger {
         &self.rec
     }
 
-    /// The `z_i` of the last logged frame (see [`zero_energy`]).
+    /// The `z_i` of the last logged frame (see [`crate::analysis::zero_energy`]).
     pub fn last_oscillation(&self) -> &[f32] {
         &self.noise
     }
@@ -400,7 +400,7 @@ impl RerunLogger {
 
     fn frame_due(&self, solver: &Solver) -> bool {
         if self.opts.every > 0 {
-            solver.step % self.opts.every == 0
+            solver.step.is_multiple_of(self.opts.every)
         } else {
             solver.time >= self.next_frame_time - 1e-12
         }

@@ -156,8 +156,8 @@ fn gather(
     }
     let r = grid.static_range(a, b);
     let off = layout.static_offset;
-    for j in off + r.start..off + r.end {
-        cand.push(((x - pos[j]).length_squared(), j as u32));
+    for (k, &p) in pos[off + r.start..off + r.end].iter().enumerate() {
+        cand.push(((x - p).length_squared(), (off + r.start + k) as u32));
     }
 }
 
@@ -231,8 +231,8 @@ pub fn union_lists(
             grid.for_each_run(c, 1, scan);
         } else {
             grid.for_each_run(c, rings, |a, b| {
-                for id in a..=b {
-                    let reach = ci.max(cell_max[id]);
+                for (id, &cm) in cell_max.iter().enumerate().take(b + 1).skip(a) {
+                    let reach = ci.max(cm);
                     if grid.dist2_to_cell(x, id) < reach * reach {
                         scan(id, id);
                     }

@@ -1,0 +1,4 @@
+//! Analyses of a solver state that feed logging, the GUI and benchmarks; they read the
+//! solver and never change it.
+
+pub mod zero_energy;

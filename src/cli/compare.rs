@@ -1,0 +1,253 @@
+//! `sphlab compare`: two solvers from the identical initial state, in lockstep, logged into
+//! one recording under two names (the paper's side-by-side figures in one window).
+
+use super::run::{
+    check_memory, check_solver, check_writable, end_of, interrupt_flag, print_phase_table,
+    thread_pool,
+};
+use super::{EXIT_BLEW_UP, EXIT_INTERRUPTED, LogArgs, SolverArgs, bad_input, summary};
+use crate::driver::{self, Control, Lane, Series};
+use crate::logging::{self, RerunLogger};
+use crate::scenario::{self, Scenario};
+use crate::solver::Solver;
+use clap::Args;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Arguments of `sphlab compare`.
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// Scenario and the options both runs share.
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// Settings of run A as KEY=VALUE pairs separated by commas (default: method=rcut).
+    /// Keys are scenario keys (`neighbors.cell_factor`) or the short names method, neighbors,
+    /// rcut, cell_factor, exact, kernel; `name=` sets the entity name.
+    #[arg(long, value_name = "KEY=VALUE,...", default_value = "method=rcut")]
+    pub a: String,
+    /// Settings of run B, as for --a (default: method=knn).
+    #[arg(long, value_name = "KEY=VALUE,...", default_value = "method=knn")]
+    pub b: String,
+    /// End time in seconds (default: the scenario's time.end).
+    #[arg(
+        long,
+        value_name = "T",
+        conflicts_with = "steps",
+        allow_negative_numbers = true
+    )]
+    pub end: Option<f64>,
+    /// Number of steps of each run instead of an end time.
+    #[arg(long, value_name = "K")]
+    pub steps: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T", value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Write a JSON summary of both runs: {"a": …, "b": …, "kinetic_energy_max_rel_diff": …}.
+    #[arg(long, value_name = "FILE.json")]
+    pub summary: Option<PathBuf>,
+    /// Where and how to log.
+    #[command(flatten)]
+    pub log: LogArgs,
+}
+
+/// Split `a=1,b=[0,1],c=x` at the commas outside brackets.
+fn split_pairs(s: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut depth = 0;
+    let mut cur = String::new();
+    for ch in s.chars() {
+        match ch {
+            '[' | '{' => depth += 1,
+            ']' | '}' => depth -= 1,
+            ',' if depth == 0 => {
+                out.push(std::mem::take(&mut cur));
+                continue;
+            }
+            _ => {}
+        }
+        cur.push(ch);
+    }
+    if !cur.trim().is_empty() {
+        out.push(cur);
+    }
+    out
+}
+
+/// A run's name and its scenario overrides, from a `--a`/`--b` value.
+pub fn lane_settings(spec: &str, flag: &str) -> Result<(Option<String>, Vec<String>), String> {
+    let mut name = None;
+    let mut sets = Vec::new();
+    for pair in split_pairs(spec) {
+        let (k, v) = pair.split_once('=').ok_or_else(|| {
+            format!("{flag} `{pair}`: expected KEY=VALUE, e.g. {flag} method=knn,cell_factor=1.26")
+        })?;
+        let (k, v) = (k.trim(), v.trim());
+        let key = match k {
+            "name" => {
+                if v.is_empty() || v.contains('/') {
+                    return Err(format!(
+                        "{flag} name=`{v}`: a name must be non-empty and contain no '/'"
+                    ));
+                }
+                name = Some(v.to_string());
+                continue;
+            }
+            "method" => "neighbors.method",
+            "neighbors" | "count" | "n" => "neighbors.count",
+            "rcut" => "neighbors.rcut",
+            "cell_factor" | "cell-factor" => "neighbors.cell_factor",
+            "exact" => "neighbors.exact",
+            "kernel" => "sph.kernel",
+            other => other,
+        };
+        sets.push(format!("{key}={v}"));
+    }
+    Ok((name, sets))
+}
+
+fn load(args: &CompareArgs, spec: &str, flag: &str) -> Result<(String, Scenario), String> {
+    let (name, sets) = lane_settings(spec, flag)?;
+    let mut o = args.solver.overrides();
+    o.extend(sets);
+    let s = scenario::load(&args.solver.scenario, &o).map_err(|e| format!("{flag}: {e}"))?;
+    check_memory(&s)?;
+    let name = name.unwrap_or_else(|| s.neighbors.method.name().to_string());
+    Ok((name, s))
+}
+
+/// Largest relative difference between two kinetic-energy series, sampled on A's times
+/// (B interpolated), relative to A's maximum.
+pub fn max_relative_difference(ta: &[f64], a: &[f64], tb: &[f64], b: &[f64]) -> f64 {
+    let scale = a.iter().cloned().fold(0.0, f64::max).max(1e-300);
+    let mut worst: f64 = 0.0;
+    for (&t, &va) in ta.iter().zip(a) {
+        let k = tb.partition_point(|&x| x < t);
+        if k == 0 || k >= tb.len() {
+            continue;
+        }
+        let w = (t - tb[k - 1]) / (tb[k] - tb[k - 1]).max(1e-300);
+        let vb = b[k - 1] + w * (b[k] - b[k - 1]);
+        worst = worst.max((va - vb).abs() / scale);
+    }
+    worst
+}
+
+/// `sphlab compare`.
+pub fn compare(args: CompareArgs) -> i32 {
+    let (name_a, sa) = match load(&args, &args.a, "--a") {
+        Ok(x) => x,
+        Err(e) => return bad_input(e),
+    };
+    let (mut name_b, sb) = match load(&args, &args.b, "--b") {
+        Ok(x) => x,
+        Err(e) => return bad_input(e),
+    };
+    if name_b == name_a {
+        name_b = format!("{name_b}_b");
+    }
+    let end = match end_of(&sa, args.end, args.steps) {
+        Ok(e) => e,
+        Err(e) => return bad_input(e),
+    };
+    if let Some(p) = &args.summary
+        && let Err(e) = check_writable(p, "--summary")
+    {
+        return bad_input(e);
+    }
+    let log_opts = match args.log.check() {
+        Ok(o) => o,
+        Err(e) => return bad_input(e),
+    };
+    let pool = match thread_pool(args.threads) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let threads = pool.current_num_threads();
+    pool.install(|| {
+        let mut a = Solver::from_scenario(&sa);
+        let mut b = Solver::from_scenario(&sb);
+        for (s, sol) in [(&sa, &a), (&sb, &b)] {
+            if let Err(e) = check_solver(s, sol) {
+                return bad_input(e);
+            }
+        }
+        let rec = match args.log.open(&format!("{}-{name_a}-vs-{name_b}", sa.name)) {
+            Ok(r) => r,
+            Err(e) => return bad_input(e),
+        };
+        if let Some(r) = &rec
+            && let Err(e) = logging::send_blueprint(r, &logging::blueprint_compare(&name_a, &name_b)) {
+                eprintln!("warning: {e}");
+            }
+        let mut la = rec.clone().map(|r| RerunLogger::new(r, name_a.clone(), log_opts));
+        let mut lb = rec.clone().map(|r| RerunLogger::new(r, name_b.clone(), log_opts));
+        drop(rec);
+        eprintln!(
+            "sphlab compare: {} — {name_a} ({}) vs {name_b} ({}), {} fluid particles, {threads} thread(s)",
+            sa.name,
+            a.search.settings.method.name(),
+            b.search.settings.method.name(),
+            a.particles.n_fluid
+        );
+        let ctl = Control {
+            end,
+            sample_interval: sa.output.sample_interval,
+            stop: interrupt_flag(),
+        };
+        let mut series_a = Series::for_solver(&a);
+        let mut series_b = Series::for_solver(&b);
+        let start = Instant::now();
+        let outcomes = {
+            let mut lanes = [
+                Lane {
+                    solver: &mut a,
+                    series: &mut series_a,
+                    observers: la.iter_mut().map(|l| l as &mut dyn driver::Observer).collect(),
+                },
+                Lane {
+                    solver: &mut b,
+                    series: &mut series_b,
+                    observers: lb.iter_mut().map(|l| l as &mut dyn driver::Observer).collect(),
+                },
+            ];
+            driver::run_lockstep(&mut lanes, &ctl)
+        };
+        let wall = start.elapsed().as_secs_f64();
+        drop(la);
+        drop(lb);
+        let ke = |s: &Series| s.get("kinetic_energy").unwrap_or(&[]).to_vec();
+        let diff = max_relative_difference(&series_a.time, &ke(&series_a), &series_b.time, &ke(&series_b));
+        for (name, sol) in [(&name_a, &a), (&name_b, &b)] {
+            println!("== {name}: {} steps, t = {:.4} s", sol.step, sol.time);
+            print_phase_table(sol);
+        }
+        let ta = a.totals.total() / a.step.max(1) as f64;
+        let tb = b.totals.total() / b.step.max(1) as f64;
+        println!(
+            "time per step: {name_b}/{name_a} = {:.2}; kinetic energy max relative difference: {:.2}%",
+            tb / ta.max(1e-300),
+            100.0 * diff
+        );
+        if let Some(path) = &args.summary {
+            let json = serde_json::json!({
+                "a": summary::summary(&sa, &a, &series_a, &outcomes[0], wall, threads),
+                "b": summary::summary(&sb, &b, &series_b, &outcomes[1], wall, threads),
+                "names": [name_a, name_b],
+                "kinetic_energy_max_rel_diff": diff,
+                "step_time_ratio_b_over_a": tb / ta.max(1e-300),
+            });
+            if let Err(e) = std::fs::write(path, serde_json::to_string_pretty(&json).expect("serialises")) {
+                eprintln!("error: cannot write the summary `{}`: {e}", path.display());
+                return 1;
+            }
+        }
+        if let Some(b) = outcomes.iter().find_map(|o| o.blew_up.as_ref()) {
+            eprintln!("error: {b}");
+            return EXIT_BLEW_UP;
+        }
+        if outcomes.iter().any(|o| o.interrupted) {
+            return EXIT_INTERRUPTED;
+        }
+        0
+    })
+}
