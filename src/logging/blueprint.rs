@@ -9,7 +9,7 @@
 use rerun::RecordingStream;
 use rerun::blueprint::{
     Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, Tabs, TextLogView,
-    TimeSeriesView, Vertical,
+    TimePanel, TimeSeriesView, Vertical,
 };
 
 fn fluid_view(run: &str) -> Spatial3DView {
@@ -100,10 +100,12 @@ pub fn blueprint_compare(a: &str, b: &str) -> Blueprint {
             .with_origin(format!("/{b}/events"))
             .into(),
     ]);
+    // The two runs take different time steps: line them up on simulated time.
     Blueprint::new(
         Vertical::new([fluid.into(), cut.into(), plots.into(), events.into()])
             .with_row_shares([3.0, 2.0, 2.0, 0.7]),
     )
+    .with_time_panel(TimePanel::new().with_timeline("sim_time"))
 }
 
 /// Send a layout to the viewer (and into the file) and make it the active and default one.

@@ -12,7 +12,7 @@
 //! | `<run>` | `ViewCoordinates` (right-handed, z up) | static |
 //! | `<run>/particles` | `Points3D` coloured by density (cool-warm over `density_range`), radius ½·dx, plus per-point `density`, `pressure`, `neighbors`, `cutoff` values (`AnyValues`, shown on hover/selection) | every frame |
 //! | `<run>/cutoff` | `Points3D` coloured by cut-off radius (viridis over [0.8, 1.6]·rcut) | every frame in knn mode; once (at the switch/start) in rcut mode, where it is constant |
-//! | `<run>/walls` | `Points3D`, grey, radius ¼·dx; walls inside the computational box, every k-th one above [`MAX_WALL_POINTS`] | static, once |
+//! | `<run>/walls` | `Points3D`, grey, radius ¼·dx; the wall layer facing the fluid, inside the computational box, every k-th one above [`MAX_WALL_POINTS`] | static, once |
 //! | `<run>/pressure_oscillation` | `Points3D` coloured by `z_i` (see [`crate::analysis::zero_energy`]) over [0, 1] | every frame |
 //! | `<run>/energy/kinetic`, `<run>/timing/<phase>` (ms per step, averaged over the steps since the previous frame), `<run>/neighbors/{mean,min,max}`, `<run>/cutoff/{mean,min,max}`, `<run>/density/{min,max}`, `<run>/dt`, `<run>/knn/{fewer_than_n,beyond_cell}`, `<run>/probes/<name>`, `<run>/pressure_noise` | `Scalars` (named by a static `SeriesLines`) | every frame |
 //! | `<run>/events` | `TextLog` | blow-up, retirements, end of the run, [`RerunLogger::log_event`] |
@@ -188,14 +188,21 @@ impl RerunLogger {
             .log_static(self.run.clone(), &ViewCoordinates::RIGHT_HAND_Z_UP());
         self.check(r);
 
-        // Walls: inside the computational box only, subsampled above MAX_WALL_POINTS.
+        // Walls: only the layer that faces the fluid (the deeper layers hide the view and
+        // say nothing new), inside the computational box, subsampled above MAX_WALL_POINTS.
         let g = &solver.geometry;
         let (lo, hi) = (g.domain_lo, g.domain_hi);
+        let (tlo, thi) = (g.tank_min, g.tank_max);
+        let dx = solver.spacing;
         let inside: Vec<[f32; 3]> = solver
             .particles
             .wall_positions()
             .iter()
             .filter(|p| p.cmpge(lo).all() && p.cmple(hi).all())
+            .filter(|p| {
+                let out = (tlo - **p).max(**p - thi).max(glam::Vec3A::ZERO);
+                out.max_element() < dx
+            })
             .map(xyz)
             .collect();
         let stride = inside.len().div_ceil(MAX_WALL_POINTS).max(1);
