@@ -17,8 +17,9 @@ fn decode(path: &Path) -> usize {
     let reader = std::io::BufReader::new(std::fs::File::open(path).expect("recording exists"));
     rerun::external::re_log_encoding::DecoderApp::decode_eager(reader)
         .expect("a valid recording header")
-        .map(|m| m.expect("every message decodes"))
-        .count()
+        .collect::<Result<Vec<_>, _>>()
+        .expect("every message decodes")
+        .len()
 }
 
 fn verify(path: &Path) {

@@ -169,8 +169,16 @@ fn logged_entities_points_timings_and_energy() {
     for (t, n) in &frames {
         assert_eq!(*n, recorder.active[&(*t as u64)], "points at step {t}");
     }
-    // rcut mode: the constant cut-off colouring is logged once.
-    assert_eq!(point_counts(&ch, "rcut/cutoff").len(), 1);
+    // rcut mode: the cut-off points move every frame, but their single constant colour
+    // (the radius is the same for all) is logged once.
+    assert_eq!(point_counts(&ch, "rcut/cutoff").len(), frames.len());
+    let colours: Vec<usize> = ch["rcut/cutoff"]
+        .iter()
+        .flat_map(|c| c.iter_slices::<u32>("Points3D:colors".into()))
+        .map(|s| s.len())
+        .filter(|&l| l > 0)
+        .collect();
+    assert_eq!(colours, vec![1], "one colour, logged once");
     // Walls: once, static.
     let walls = &ch["rcut/walls"];
     assert!(walls.iter().all(|c| c.is_static()));

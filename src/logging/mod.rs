@@ -11,8 +11,8 @@
 //! |---|---|---|
 //! | `<run>` | `ViewCoordinates` (right-handed, z up) | static |
 //! | `<run>/particles` | `Points3D` coloured by density (cool-warm over `density_range`), radius ½·dx, plus per-point `density`, `pressure`, `neighbors`, `cutoff` values (`AnyValues`, shown on hover/selection) | every frame |
-//! | `<run>/cutoff` | `Points3D` coloured by cut-off radius (viridis over [0.8, 1.6]·rcut) | every frame in knn mode; once (at the switch/start) in rcut mode, where it is constant |
-//! | `<run>/walls` | `Points3D`, grey, radius ¼·dx; the wall layer facing the fluid, inside the computational box, every k-th one above [`MAX_WALL_POINTS`] | static, once |
+//! | `<run>/cutoff` | `Points3D` coloured by cut-off radius (viridis over [0.8, 1.6]·rcut) | positions every frame; per-point colours every frame in knn mode, one colour logged once per rcut value in rcut mode, where the radius is constant |
+//! | `<run>/walls` | `Points3D`, grey, radius 0.12·dx; the wall layer facing the fluid, inside the computational box, every k-th one above [`MAX_WALL_POINTS`] | static, once |
 //! | `<run>/pressure_oscillation` | `Points3D` coloured by `z_i` (see [`crate::analysis::zero_energy`]) over [0, 1] | every frame |
 //! | `<run>/energy/kinetic`, `<run>/timing/<phase>` (ms per step, averaged over the steps since the previous frame), `<run>/neighbors/{mean,min,max}`, `<run>/cutoff/{mean,min,max}`, `<run>/density/{min,max}`, `<run>/dt`, `<run>/knn/{fewer_than_n,beyond_cell}`, `<run>/probes/<name>`, `<run>/pressure_noise` | `Scalars` (named by a static `SeriesLines`) | every frame |
 //! | `<run>/events` | `TextLog` | blow-up, retirements, end of the run, [`RerunLogger::log_event`] |
@@ -211,7 +211,7 @@ impl RerunLogger {
             self.path("walls"),
             &Points3D::new(walls)
                 .with_colors([Color::from_rgb(150, 150, 150)])
-                .with_radii([0.25 * solver.spacing]),
+                .with_radii([0.12 * solver.spacing]),
         );
         self.check(r);
 
@@ -273,13 +273,17 @@ impl RerunLogger {
         let n = p.n_active;
         let rc = solver.search.settings.rcut;
         let range = (CUTOFF_RANGE.0 * rc, CUTOFF_RANGE.1 * rc);
-        Points3D::new(p.pos[..n].iter().map(xyz))
-            .with_colors(
+        let pts = Points3D::new(p.pos[..n].iter().map(xyz)).with_radii([0.5 * solver.spacing]);
+        if solver.search.settings.method == Method::Rcut {
+            // One radius for all: a single colour, not one per particle.
+            pts.with_colors([rgb(colormap::viridis(colormap::normalize(rc, range)))])
+        } else {
+            pts.with_colors(
                 p.cutoff[..n]
                     .iter()
                     .map(|&c| rgb(colormap::viridis(colormap::normalize(c, range)))),
             )
-            .with_radii([0.5 * solver.spacing])
+        }
     }
 
     /// Log one frame of the solver's current state.
@@ -345,6 +349,11 @@ impl RerunLogger {
             if settings.method == Method::Rcut {
                 self.constant_cutoff = Some(settings.rcut);
             }
+        } else {
+            // rcut, unchanged: the points move, their (single) cut-off colour stays.
+            let pts = Points3D::update_fields().with_positions(p.pos[..n].iter().map(xyz));
+            let r = self.rec.log(format!("{run}/cutoff"), &pts);
+            self.check(r);
         }
 
         // Zero-energy-mode indicator.
