@@ -8,6 +8,7 @@
 //! interface observe the solver from outside.
 
 pub mod analysis;
+pub mod bench;
 pub mod cli;
 pub mod driver;
 pub mod logging;

@@ -1,5 +1,6 @@
 //! The `sphlab` command line.
 
+pub mod bench;
 pub mod compare;
 pub mod logargs;
 pub mod run;
@@ -34,6 +35,11 @@ pub enum Command {
     Run(RunArgs),
     /// Run two solvers from the same initial state in lockstep and log both side by side.
     Compare(compare::CompareArgs),
+    /// Benchmarks that reproduce the paper's figures.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+    /// Measure the N ↔ rcut relation and fit eq. (3).
+    Calibrate(bench::CalibrateArgs),
 }
 
 /// Neighbour method on the command line.
@@ -175,6 +181,8 @@ pub fn main() -> i32 {
     match cli.command {
         Some(Command::Run(args)) => run::run(args),
         Some(Command::Compare(args)) => compare::compare(args),
+        Some(Command::Bench(cmd)) => bench::bench(cmd),
+        Some(Command::Calibrate(args)) => bench::calibrate(args),
         None => {
             eprintln!(
                 "sphlab: give a command, e.g. `sphlab run scenarios/dam_break.toml` (see --help)"

@@ -3,7 +3,8 @@
 //! A point's cut-off radius is the distance to the farthest of its N.
 
 use super::lists::CHUNK_ROWS;
-use super::{CellGrid, KnnReport, Layout, NeighborLists, Rows};
+use super::lists::build_pair;
+use super::{CellGrid, KnnReport, Layout, NeighborLists};
 use glam::Vec3A;
 use rayon::prelude::*;
 
@@ -175,20 +176,21 @@ fn select(cand: &mut [(f32, u32)], m: usize) -> f32 {
     cand[m - 1].0
 }
 
-/// Fill `lists` with the symmetric interaction set `{ j : r_ij < max(rcut_i, rcut_j) }`.
-/// With `rings == 1` (the paper's 27 cells) this is exactly the union of both directions of
-/// the N-nearest relation; with more rings (the `exact` option) cells that no cut-off can
-/// reach are skipped.
+/// Fill `fluid` and `walls` with the symmetric interaction sets
+/// `{ j : r_ij < max(rcut_i, rcut_j) }` of the dynamic points, split by group. With
+/// `rings == 1` (the paper's 27 cells) this is exactly the union of both directions of the
+/// N-nearest relation; with more rings (the `exact` option) cells that no cut-off can reach
+/// are skipped.
 #[allow(clippy::too_many_arguments)]
 pub fn union_lists(
     grid: &CellGrid,
     pos: &[Vec3A],
     layout: Layout,
-    rows: Rows<'_>,
     cutoff: &[f32],
     rings: usize,
     scratch: &mut Scratch,
-    lists: &mut NeighborLists,
+    fluid: &mut NeighborLists,
+    walls: &mut NeighborLists,
 ) {
     let static_cut = if layout.n_static > 0 {
         cutoff[layout.static_offset]
@@ -213,19 +215,25 @@ pub fn union_lists(
             });
     }
     let cell_max = &scratch.cell_max;
-    lists.build(rows.len(), |row, out| {
-        let (i, is_static) = rows.point(row);
+    let off = layout.static_offset;
+    build_pair(fluid, walls, layout.n_dynamic, |i, out, out_w| {
         let x = pos[i];
         let ci = cutoff[i];
         let c = grid.coords_clamped(x);
         let mut scan = |a: usize, b: usize| {
             let r = grid.dyn_range(a, b);
             push_union(pos, cutoff, r.start, r.end, x, ci, i, out);
-            if !is_static {
-                let r = grid.static_range(a, b);
-                let off = layout.static_offset;
-                push_union(pos, cutoff, off + r.start, off + r.end, x, ci, i, out);
-            }
+            let r = grid.static_range(a, b);
+            push_union(
+                pos,
+                cutoff,
+                off + r.start,
+                off + r.end,
+                x,
+                ci,
+                usize::MAX,
+                out_w,
+            );
         };
         if rings == 1 {
             grid.for_each_run(c, 1, scan);

@@ -2,12 +2,14 @@
 //! ("neighbors"): constant cut-off radius (`rcut`) and constant number of neighbours (`knn`).
 //!
 //! The search knows nothing of SPH. It sees points in a cell-ordered array made of two
-//! groups (dynamic = fluid, static = walls, see [`Layout`]) and fills, for each query row,
-//! the list of *interaction partners*: for `rcut` the points with `r_ij < rcut`, for `knn`
+//! groups (dynamic = fluid, static = walls, see [`Layout`]) and fills, for each dynamic
+//! point, its *interaction partners*: for `rcut` the points with `r_ij < rcut`, for `knn`
 //! the points with `r_ij < max(rcut_i, rcut_j)`, which is exactly the union of "j is among
 //! the N nearest of i" and "i is among the N nearest of j". That union is what makes the
 //! symmetrised kernel of eq. (1) conserve momentum although the N-nearest lists are not
-//! symmetric (paper §3.1).
+//! symmetric (paper §3.1). Dynamic and static partners go to two lists; the walls' own
+//! lists (their fluid partners) are the transpose of the second, so walls are never
+//! searched.
 
 pub mod brute;
 pub mod cloud;
@@ -104,38 +106,6 @@ pub struct Layout {
     pub n_static: usize,
 }
 
-/// The query rows: every dynamic point, then the listed static points. Dynamic rows get
-/// dynamic and static partners; static rows (walls) get dynamic partners only.
-#[derive(Clone, Copy, Debug)]
-pub struct Rows<'a> {
-    /// Rows `0..dynamic` are the dynamic points `0..dynamic`.
-    pub dynamic: usize,
-    /// Rows `dynamic..` are these static points (absolute indices).
-    pub statics: &'a [u32],
-}
-
-impl Rows<'_> {
-    /// Number of rows.
-    pub fn len(&self) -> usize {
-        self.dynamic + self.statics.len()
-    }
-
-    /// Whether there are no rows.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Point index of row `r`, and whether the row is a static point.
-    #[inline]
-    pub fn point(&self, r: usize) -> (usize, bool) {
-        if r < self.dynamic {
-            (r, false)
-        } else {
-            (self.statics[r - self.dynamic] as usize, true)
-        }
-    }
-}
-
 /// What the `knn` search reports every step (paper §3.3).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct KnnReport {
@@ -164,13 +134,19 @@ pub struct NeighborSearch {
     pub settings: NeighborSettings,
     /// The cell grid ("collecting").
     pub grid: CellGrid,
-    /// Interaction partners of each row (symmetric pair set).
+    /// Dynamic (fluid) interaction partners of each dynamic point (symmetric pair set).
     pub interactions: NeighborLists,
+    /// Static (wall) partners of each dynamic point.
+    pub walls: NeighborLists,
+    /// The static points that have at least one dynamic partner (absolute indices).
+    pub wall_rows: Vec<u32>,
+    /// Dynamic partners of each of `wall_rows` (the transpose of `walls`).
+    pub wall_lists: NeighborLists,
+    wall_counts: Vec<u32>,
     /// knn only: the N−1 nearest other points of each row, `stride = N−1` entries per row.
     pub directed: knn::DirectedLists,
     /// knn only: inexactness counts of the last search.
     pub report: KnnReport,
-    active_static: Vec<u32>,
     knn_scratch: knn::Scratch,
 }
 
@@ -182,9 +158,12 @@ impl NeighborSearch {
             settings,
             grid,
             interactions: NeighborLists::default(),
+            walls: NeighborLists::default(),
+            wall_rows: Vec::new(),
+            wall_lists: NeighborLists::default(),
+            wall_counts: Vec::new(),
             directed: knn::DirectedLists::default(),
             report: KnnReport::default(),
-            active_static: Vec::new(),
             knn_scratch: knn::Scratch::default(),
         }
     }
@@ -195,10 +174,10 @@ impl NeighborSearch {
         rings_for(self.settings.rcut, self.grid.cell_edge())
     }
 
-    /// Find the interaction partners of every row: the `layout.n_dynamic` dynamic points,
-    /// then the static points within reach of a dynamic one (see [`Self::active_static`]).
-    /// `cutoff` (indexed like `pos`) receives each dynamic point's cut-off radius; its static
-    /// part must hold [`NeighborSettings::static_cutoff`].
+    /// Find the interaction partners of the `layout.n_dynamic` dynamic points, and the
+    /// transposed lists of the walls they touch. `cutoff` (indexed like `pos`) receives each
+    /// dynamic point's cut-off radius; its static part must hold
+    /// [`NeighborSettings::static_cutoff`].
     pub fn find(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) {
         let n_dyn = layout.n_dynamic;
         match self.settings.method {
@@ -207,19 +186,14 @@ impl NeighborSearch {
                 let rings = self.rcut_rings();
                 cutoff[..n_dyn].iter_mut().for_each(|c| *c = rcut);
                 self.report = KnnReport::default();
-                self.mark_active_static(layout, rings);
-                let rows = Rows {
-                    dynamic: n_dyn,
-                    statics: &self.active_static,
-                };
                 rcut::fixed_radius(
                     &self.grid,
                     pos,
                     layout,
-                    rows,
                     rcut,
                     rings,
                     &mut self.interactions,
+                    &mut self.walls,
                 );
             }
             Method::Knn => {
@@ -239,57 +213,58 @@ impl NeighborSearch {
                     0.0
                 };
                 let rings = self.union_rings(static_cut);
-                self.mark_active_static(layout, rings);
-                let rows = Rows {
-                    dynamic: n_dyn,
-                    statics: &self.active_static,
-                };
                 knn::union_lists(
                     &self.grid,
                     pos,
                     layout,
-                    rows,
                     cutoff,
                     rings,
                     &mut self.knn_scratch,
                     &mut self.interactions,
+                    &mut self.walls,
                 );
             }
         }
+        self.transpose_walls(layout);
     }
 
-    /// Static points that have a dynamic point within `rings` cells: the only walls that
-    /// need a neighbour list (and, in the solver, a pressure). Others are skipped.
-    pub fn active_static(&self) -> &[u32] {
-        &self.active_static
-    }
-
-    fn mark_active_static(&mut self, layout: Layout, rings: usize) {
-        self.active_static.clear();
-        if layout.n_static == 0 {
-            return;
+    /// Build the walls' lists as the transpose of the dynamic points' wall partners (the
+    /// pair relation is symmetric in both methods). Serial and in increasing point order, so
+    /// deterministic; its cost is proportional to the fluid–wall pairs only.
+    fn transpose_walls(&mut self, layout: Layout) {
+        let off = layout.static_offset;
+        self.wall_counts.clear();
+        self.wall_counts.resize(layout.n_static, 0);
+        let w = &self.walls;
+        for &j in &w.indices_flat()[..] {
+            self.wall_counts[j as usize - off] += 1;
         }
-        let g = &self.grid;
-        let [nx, ny, nz] = g.dims();
-        for z in 0..nz {
-            for y in 0..ny {
-                for x in 0..nx {
-                    let id = g.id([x, y, z]);
-                    if g.static_count(id) == 0 {
-                        continue;
-                    }
-                    let mut near_fluid = false;
-                    g.for_each_run([x, y, z], rings, |a, b| {
-                        near_fluid |= !g.dyn_range(a, b).is_empty();
-                    });
-                    if near_fluid {
-                        let r = g.static_range(id, id);
-                        self.active_static.extend(
-                            (r.start + layout.static_offset) as u32
-                                ..(r.end + layout.static_offset) as u32,
-                        );
-                    }
-                }
+        self.wall_rows.clear();
+        self.wall_rows.extend(
+            self.wall_counts
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| **c > 0)
+                .map(|(k, _)| (k + off) as u32),
+        );
+        // Turn counts into cursors at each wall row's start.
+        let rows = &self.wall_rows;
+        let counts = &mut self.wall_counts;
+        let idx = self
+            .wall_lists
+            .set_from_counts(rows.iter().map(|&r| counts[r as usize - off]));
+        let mut at = 0;
+        for &r in rows {
+            let c = &mut counts[r as usize - off];
+            let n = *c;
+            *c = at;
+            at += n;
+        }
+        for i in 0..layout.n_dynamic {
+            for &j in w.row(i) {
+                let c = &mut counts[j as usize - off];
+                idx[*c as usize] = i as u32;
+                *c += 1;
             }
         }
     }

@@ -418,7 +418,10 @@ impl Solver {
         let n = p.n_active;
         let params = &self.params;
         let search = &self.search;
-        let lists = &search.interactions;
+        let lists = forces::Partners {
+            fluid: &search.interactions,
+            walls: &search.walls,
+        };
         let uniform = (search.settings.method == Method::Rcut).then_some(search.settings.rcut);
         let s = &mut self.scratch;
         let bounds = with_pair_kernel!(params.kernel, uniform, |k| {
@@ -458,8 +461,8 @@ impl Solver {
                 cutoff: &p.cutoff,
                 wall_offset: p.n_fluid,
             };
-            let walls = search.active_static();
-            boundary::wall_pressure(k, params, fields, lists, n, walls, &mut s.walls);
+            let walls = &search.wall_rows;
+            boundary::wall_pressure(k, params, fields, &search.wall_lists, walls, &mut s.walls);
             for (&w, &(pw, rw)) in walls.iter().zip(&s.walls) {
                 p.pressure[w as usize] = pw;
                 p.rho[w as usize] = rw;
@@ -599,7 +602,11 @@ impl Solver {
 
     /// Bytes held by the solver's arrays (particles, lists, grid).
     pub fn memory_bytes(&self) -> usize {
-        self.particles.bytes() + self.search.interactions.bytes() + self.search.directed.bytes()
+        self.particles.bytes()
+            + self.search.interactions.bytes()
+            + self.search.walls.bytes()
+            + self.search.wall_lists.bytes()
+            + self.search.directed.bytes()
     }
 }
 

@@ -103,7 +103,7 @@ impl Default for Partial {
 #[inline]
 pub fn neighbor_count(search: &NeighborSearch, i: usize) -> u32 {
     match search.settings.method {
-        Method::Rcut => search.interactions.row_len(i) as u32 + 1,
+        Method::Rcut => (search.interactions.row_len(i) + search.walls.row_len(i)) as u32 + 1,
         Method::Knn => search.directed.row_len(i) as u32 + 1,
     }
 }

@@ -11,15 +11,14 @@ use crate::neighbors::NeighborLists;
 use glam::Vec3A;
 use rayon::prelude::*;
 
-/// Compute pressure and density of the active wall rows. `rows` are the wall particle
-/// indices of list rows `first_row..`; results go into `out` (pressure, density) in the
-/// same order, for the caller to scatter.
+/// Compute pressure and density of the walls that have fluid partners: `rows[r]` is the
+/// wall particle of row `r` of `lists` (its fluid partners). Results go into `out`
+/// (pressure, density) in the same order, for the caller to scatter.
 pub fn wall_pressure<P: PairKernel>(
     k: P,
     p: &SphParams,
     f: Fields<'_>,
     lists: &NeighborLists,
-    first_row: usize,
     rows: &[u32],
     out: &mut Vec<(f32, f32)>,
 ) {
@@ -36,7 +35,7 @@ pub fn wall_pressure<P: PairKernel>(
             let mut sum_w = 0.0_f32;
             let mut sum_p = 0.0_f32;
             let mut sum_rho_r = Vec3A::ZERO;
-            for &j in lists.row(first_row + r) {
+            for &j in lists.row(r) {
                 let j = j as usize;
                 let d = xw - f.pos[j];
                 let wt = k.w(d.length(), cw, f.cutoff[j]);

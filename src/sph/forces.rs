@@ -104,14 +104,37 @@ pub struct Fields<'a> {
     pub wall_offset: usize,
 }
 
+/// The fluid and wall partners of each fluid particle.
+#[derive(Clone, Copy)]
+pub struct Partners<'a> {
+    /// Fluid partners.
+    pub fluid: &'a NeighborLists,
+    /// Wall partners.
+    pub walls: &'a NeighborLists,
+}
+
+impl Partners<'_> {
+    /// Visit the partners of fluid particle `i`: `f(j, is_wall)`.
+    #[inline]
+    pub fn each(&self, i: usize, mut f: impl FnMut(usize, bool)) {
+        for &j in self.fluid.row(i) {
+            f(j as usize, false);
+        }
+        for &j in self.walls.row(i) {
+            f(j as usize, true);
+        }
+    }
+}
+
 /// Kernel-summation density of the first `rho.len()` (fluid) rows.
+#[allow(clippy::too_many_arguments)]
 pub fn summation_density<P: PairKernel>(
     k: P,
     kind: KernelKind,
     mass: f32,
     pos: &[Vec3A],
     cutoff: &[f32],
-    lists: &NeighborLists,
+    lists: Partners<'_>,
     rho: &mut [f32],
 ) {
     rho.par_iter_mut()
@@ -120,11 +143,10 @@ pub fn summation_density<P: PairKernel>(
         .for_each(|(i, out)| {
             let (xi, ci) = (pos[i], cutoff[i]);
             let mut sum = self_weight(kind, ci);
-            for &j in lists.row(i) {
-                let j = j as usize;
+            lists.each(i, |j, _| {
                 let r = (xi - pos[j]).length();
                 sum += k.w(r, ci, cutoff[j]);
-            }
+            });
             *out = mass * sum;
         });
 }
@@ -155,7 +177,7 @@ pub fn density_rate<P: PairKernel>(
     k: P,
     p: &SphParams,
     f: Fields<'_>,
-    lists: &NeighborLists,
+    lists: Partners<'_>,
     drho: &mut [f32],
 ) {
     let m = p.mass;
@@ -167,12 +189,11 @@ pub fn density_rate<P: PairKernel>(
         .for_each(|(i, out)| {
             let (xi, vi, rhoi, ci) = (f.pos[i], f.vel[i], f.rho[i], f.cutoff[i]);
             let mut d = 0.0_f32;
-            for &j in lists.row(i) {
-                let j = j as usize;
+            lists.each(i, |j, wall| {
                 let rij = xi - f.pos[j];
                 let r2 = rij.length_squared();
                 if r2 <= 0.0 {
-                    continue;
+                    return;
                 }
                 let cj = f.cutoff[j];
                 let r = r2.sqrt();
@@ -181,11 +202,11 @@ pub fn density_rate<P: PairKernel>(
                 d += m * (vi - f.vel[j]).dot(rij) * (dw / r);
                 // δ-SPH diffusion between fluid particles only (walls carry no meaningful
                 // density gradient). x_ji·∇W_ij = −r·dw.
-                if delta > 0.0 && j < f.wall_offset {
+                if delta > 0.0 && !wall {
                     let h = 0.25 * (ci + cj);
                     d += delta * h * c0 * 2.0 * (f.rho[j] - rhoi) * (-dw / r) * (m / f.rho[j]);
                 }
-            }
+            });
             *out = d;
         });
 }
@@ -197,7 +218,7 @@ pub fn fluid_forces<P: PairKernel>(
     k: P,
     p: &SphParams,
     f: Fields<'_>,
-    lists: &NeighborLists,
+    lists: Partners<'_>,
     acc: &mut [Vec3A],
     bounds: &mut Vec<StepBounds>,
 ) -> StepBounds {
@@ -220,12 +241,11 @@ pub fn fluid_forces<P: PairKernel>(
                     (f.pos[i], f.vel[i], f.rho[i], f.pressure[i], f.cutoff[i]);
                 let pi_term = pi / (rhoi * rhoi);
                 let mut a = Vec3A::ZERO;
-                for &j in lists.row(i) {
-                    let j = j as usize;
+                lists.each(i, |j, _| {
                     let rij = xi - f.pos[j];
                     let r2 = rij.length_squared();
                     if r2 <= 0.0 {
-                        continue; // coincident points exert no well-defined force
+                        return; // coincident points exert no well-defined force
                     }
                     let cj = f.cutoff[j];
                     let r = r2.sqrt();
@@ -248,7 +268,7 @@ pub fn fluid_forces<P: PairKernel>(
                         let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * rij.dot(grad) / (r2 + eps);
                         a += vij * s;
                     }
-                }
+                });
                 a += g;
                 *a_out = a;
                 bound.max_accel = bound.max_accel.max(a.length());

@@ -1,0 +1,349 @@
+//! `sphlab bench accuracy`: the dam break against Martin & Moyce (1952), n² = 2, at several
+//! resolutions for methods A, B and C: wall time against error, and the kinetic-energy
+//! curves of the methods (paper Fig. 4).
+//!
+//! Surge front Z = x/a against T = t·√(2g/a); residual column height H = h/(2a) against
+//! τ = t·√(g/a). Errors are RMS and max over the table's points, the simulation linearly
+//! interpolated. The release instant of the experiment is uncertain, so a time shift of the
+//! simulation is also fitted (on Z, applied to both) and the errors are reported with and
+//! without it.
+
+use super::{PAPER_VARIANTS, Variant, configure, machine};
+use crate::driver::{self, Control, End, Series};
+use crate::report::plot::{self, Line, Scale};
+use crate::report::table::Table;
+use crate::scenario::Scenario;
+use crate::solver::Solver;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+/// The Martin & Moyce data shipped with sphlab.
+pub const MARTIN_MOYCE: &str = include_str!("../../tests/data/martin_moyce_1952.csv");
+
+/// Experimental points: surge front (T, Z) and column height (τ, H).
+#[derive(Clone, Debug, Default)]
+pub struct Reference {
+    /// (T, Z).
+    pub front: Vec<(f64, f64)>,
+    /// (τ, H).
+    pub height: Vec<(f64, f64)>,
+}
+
+/// Parse the reference CSV (`series,T,value`, `#` comments).
+pub fn reference(text: &str) -> Result<Reference, String> {
+    let mut r = Reference::default();
+    for (k, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if l.is_empty() || l.starts_with('#') || l.starts_with("series") {
+            continue;
+        }
+        let f: Vec<&str> = l.split(',').collect();
+        let num = |s: &str| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|e| format!("reference line {}: {e}", k + 1))
+        };
+        if f.len() != 3 {
+            return Err(format!("reference line {}: expected series,T,value", k + 1));
+        }
+        let p = (num(f[1])?, num(f[2])?);
+        match f[0] {
+            "surge_front" => r.front.push(p),
+            "column_height" => r.height.push(p),
+            other => {
+                return Err(format!(
+                    "reference line {}: unknown series `{other}`",
+                    k + 1
+                ));
+            }
+        }
+    }
+    Ok(r)
+}
+
+/// Linear interpolation of a sampled curve (None outside it).
+pub fn interp(x: &[f64], y: &[f64], at: f64) -> Option<f64> {
+    let k = x.partition_point(|&v| v < at);
+    if k == 0 || k >= x.len() {
+        return (k < x.len() && x[k] == at).then(|| y[k]);
+    }
+    let w = (at - x[k - 1]) / (x[k] - x[k - 1]).max(1e-300);
+    Some(y[k - 1] + w * (y[k] - y[k - 1]))
+}
+
+/// RMS and max absolute difference between a curve and reference points, the curve's
+/// abscissa shifted by `shift`; points outside the curve are skipped.
+pub fn errors(x: &[f64], y: &[f64], refs: &[(f64, f64)], shift: f64) -> (f64, f64, usize) {
+    let mut sum = 0.0;
+    let mut max: f64 = 0.0;
+    let mut n = 0;
+    for &(t, v) in refs {
+        if let Some(s) = interp(x, y, t + shift) {
+            let d = (s - v).abs();
+            sum += d * d;
+            max = max.max(d);
+            n += 1;
+        }
+    }
+    ((sum / n.max(1) as f64).sqrt(), max, n)
+}
+
+/// Nondimensional curves of a run: (T, Z) and (τ, H).
+pub struct Curves {
+    /// T = t·√(2g/a).
+    pub big_t: Vec<f64>,
+    /// Z = x/a.
+    pub z: Vec<f64>,
+    /// τ = t·√(g/a).
+    pub tau: Vec<f64>,
+    /// H = h/(2a).
+    pub h: Vec<f64>,
+}
+
+/// Width `a` of the column: the first block's extent along x.
+pub fn column_width(s: &Scenario) -> f64 {
+    s.blocks
+        .first()
+        .map(|b| (b.max[0] - b.min[0]) as f64)
+        .unwrap_or(1.0)
+}
+
+/// The curves from a run's series (probes `surge_front` and `column_height`).
+pub fn curves(s: &Scenario, series: &Series) -> Result<Curves, String> {
+    let a = column_width(s);
+    let g = (s.gravity.iter().map(|x| x * x).sum::<f32>() as f64).sqrt();
+    let front = series
+        .get("surge_front")
+        .ok_or("the scenario needs a `surge_front` probe")?;
+    let height = series
+        .get("column_height")
+        .ok_or("the scenario needs a `column_height` probe")?;
+    Ok(Curves {
+        big_t: series
+            .time
+            .iter()
+            .map(|t| t * (2.0 * g / a).sqrt())
+            .collect(),
+        z: front.iter().map(|x| x / a).collect(),
+        tau: series.time.iter().map(|t| t * (g / a).sqrt()).collect(),
+        h: height.iter().map(|x| x / (2.0 * a)).collect(),
+    })
+}
+
+/// The shift of T (in units of T) minimising the RMS error of Z, searched over ±0.6.
+pub fn best_shift(c: &Curves, r: &Reference) -> f64 {
+    let mut best = (f64::INFINITY, 0.0);
+    for k in -60..=60 {
+        let s = k as f64 * 0.01;
+        let (rms, _, n) = errors(&c.big_t, &c.z, &r.front, s);
+        if n == r.front.len() && rms < best.0 {
+            best = (rms, s);
+        }
+    }
+    best.1
+}
+
+/// One run's result.
+pub struct RunResult {
+    /// Variant.
+    pub variant: Variant,
+    /// Particles across the column width.
+    pub resolution: usize,
+    /// Fluid particles.
+    pub particles: usize,
+    /// Steps.
+    pub steps: u64,
+    /// Wall time (s).
+    pub wall: f64,
+    /// (RMS, max) of Z and of H without shift.
+    pub err: [(f64, f64); 2],
+    /// Fitted shift of T, and (RMS, max) of Z and H with it.
+    pub shift: f64,
+    /// Errors with the shift.
+    pub err_shifted: [(f64, f64); 2],
+    /// Kinetic energy series (t, KE).
+    pub ke: Vec<(f64, f64)>,
+}
+
+/// Run the matrix and write `accuracy.{csv,md}`, `pareto.png`, `fronts.png`, `energy.png`.
+pub fn run(
+    base: &Scenario,
+    resolutions: &[usize],
+    threads: usize,
+    out: &Path,
+) -> Result<String, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let refs = reference(MARTIN_MOYCE)?;
+    let a = column_width(base);
+    let g = (base.gravity.iter().map(|x| x * x).sum::<f32>() as f64).sqrt();
+    let t_front = refs.front.iter().map(|p| p.0).fold(0.0, f64::max) / (2.0 * g / a).sqrt();
+    let t_height = refs.height.iter().map(|p| p.0).fold(0.0, f64::max) / (g / a).sqrt();
+    let end = 1.1 * t_front.max(t_height) + 0.02;
+    let mut results = Vec::new();
+    let mut front_lines = Vec::new();
+    for &res in resolutions {
+        for v in &PAPER_VARIANTS {
+            let mut s = configure(base, v, base.neighbors.count, 0.0);
+            s.neighbors.rcut = None; // matched to N by eq. (2) at each resolution
+            s.spacing = (a / res as f64) as f32;
+            s.output.sample_interval = end / 400.0;
+            let mut solver = Solver::from_scenario(&s);
+            let ctl = Control {
+                end: End::Time(end),
+                sample_interval: end / 400.0,
+                stop: Arc::new(AtomicBool::new(false)),
+            };
+            let mut series = Series::for_solver(&solver);
+            let t0 = Instant::now();
+            let o = driver::run(&mut solver, &ctl, &mut series, &mut []);
+            let wall = t0.elapsed().as_secs_f64();
+            if let Some(b) = o.blew_up {
+                return Err(format!("resolution {res}, {}: {b}", v.label));
+            }
+            let c = curves(&s, &series)?;
+            let ez = errors(&c.big_t, &c.z, &refs.front, 0.0);
+            let eh = errors(&c.tau, &c.h, &refs.height, 0.0);
+            let shift = best_shift(&c, &refs);
+            let ezs = errors(&c.big_t, &c.z, &refs.front, shift);
+            let ehs = errors(&c.tau, &c.h, &refs.height, shift / 2f64.sqrt());
+            eprintln!(
+                "bench accuracy: a/{res} {}: {} particles, {} steps, {wall:.1} s; Z rms {:.3}, H rms {:.3}; shift {shift:+.2}: Z rms {:.3}",
+                v.label, solver.particles.n_fluid, solver.step, ez.0, eh.0, ezs.0
+            );
+            if res == *resolutions.last().unwrap() {
+                front_lines.push(Line {
+                    label: format!("{} a/{res}", v.describe()),
+                    points: c.big_t.iter().copied().zip(c.z.iter().copied()).collect(),
+                    markers: false,
+                });
+            }
+            results.push(RunResult {
+                variant: *v,
+                resolution: res,
+                particles: solver.particles.n_fluid,
+                steps: solver.step,
+                wall,
+                err: [(ez.0, ez.1), (eh.0, eh.1)],
+                shift,
+                err_shifted: [(ezs.0, ezs.1), (ehs.0, ehs.1)],
+                ke: series
+                    .time
+                    .iter()
+                    .copied()
+                    .zip(series.get("kinetic_energy").unwrap().iter().copied())
+                    .collect(),
+            });
+        }
+    }
+    let mut t = Table::new(&[
+        "resolution (a/dx)",
+        "variant",
+        "particles",
+        "steps",
+        "wall_s",
+        "Z_rms",
+        "Z_max",
+        "H_rms",
+        "H_max",
+        "shift_T",
+        "Z_rms_shifted",
+        "H_rms_shifted",
+    ]);
+    for r in &results {
+        t.row(vec![
+            r.resolution.to_string(),
+            r.variant.label.into(),
+            r.particles.to_string(),
+            r.steps.to_string(),
+            format!("{:.1}", r.wall),
+            format!("{:.3}", r.err[0].0),
+            format!("{:.3}", r.err[0].1),
+            format!("{:.3}", r.err[1].0),
+            format!("{:.3}", r.err[1].1),
+            format!("{:+.2}", r.shift),
+            format!("{:.3}", r.err_shifted[0].0),
+            format!("{:.3}", r.err_shifted[1].0),
+        ]);
+    }
+    t.write(out, "accuracy").map_err(|e| e.to_string())?;
+    // Pareto: wall time against front error, one line per variant.
+    let pareto: Vec<Line> = PAPER_VARIANTS
+        .iter()
+        .map(|v| Line {
+            label: v.describe(),
+            points: results
+                .iter()
+                .filter(|r| r.variant == *v)
+                .map(|r| (r.wall, r.err[0].0))
+                .collect(),
+            markers: true,
+        })
+        .collect();
+    plot::lines(
+        &out.join("pareto.png"),
+        "dam break: wall time against surge-front error (Martin & Moyce 1952)",
+        "wall time (s)",
+        "RMS error of Z = x/a",
+        &pareto,
+        Scale::LogLog,
+    )?;
+    front_lines.push(Line {
+        label: "Martin & Moyce (1952)".into(),
+        points: refs.front.clone(),
+        markers: true,
+    });
+    plot::lines(
+        &out.join("fronts.png"),
+        "surge front Z = x/a against T = t·sqrt(2g/a)",
+        "T",
+        "Z",
+        &front_lines,
+        Scale::Linear,
+    )?;
+    // Fig. 4: kinetic energy of the methods at the finest resolution.
+    let finest = *resolutions.last().unwrap();
+    let fin: Vec<&RunResult> = results.iter().filter(|r| r.resolution == finest).collect();
+    let a_ke = &fin[0].ke;
+    let scale = a_ke.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-300);
+    let mut diffs = Vec::new();
+    for r in &fin[1..] {
+        let d =
+            r.ke.iter()
+                .zip(a_ke)
+                .map(|(b, a)| (b.1 - a.1).abs() / scale)
+                .fold(0.0, f64::max);
+        diffs.push((r.variant.label, d));
+    }
+    plot::lines(
+        &out.join("energy.png"),
+        &format!("kinetic energy, dam break a/{finest} (paper Fig. 4)"),
+        "time (s)",
+        "kinetic energy (J)",
+        &fin.iter()
+            .map(|r| Line {
+                label: r.variant.describe(),
+                points: r.ke.clone(),
+                markers: false,
+            })
+            .collect::<Vec<_>>(),
+        Scale::Linear,
+    )?;
+    let mut md = format!(
+        "# bench accuracy: {} against Martin & Moyce (1952)\n\nMachine: {}; {threads} thread(s); runs to t = {end:.3} s. \
+         Errors are RMS/max over the table's points; `shift_T` is the fitted time shift of the simulation (in T units) and \
+         the `_shifted` columns the errors with it.\n\n{}\n",
+        base.name,
+        machine(),
+        t.markdown()
+    );
+    for (l, d) in &diffs {
+        md += &format!(
+            "Kinetic energy, largest difference of {l} from A (relative to A's maximum) at a/{finest}: {:.2}%\n\n",
+            100.0 * d
+        );
+    }
+    std::fs::write(out.join("accuracy.md"), &md).map_err(|e| e.to_string())?;
+    Ok(md)
+}

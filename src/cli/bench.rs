@@ -1,0 +1,228 @@
+//! `sphlab bench timing|accuracy` and `sphlab calibrate`.
+
+use super::run::thread_pool;
+use super::{SolverArgs, bad_input};
+use crate::bench::{self, Matching, calibrate::Calibration, timing::TimingPlan};
+use clap::{Args, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Benchmarks.
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// Per-phase time of methods A, B, C (paper Figs. 5–7).
+    Timing(TimingArgs),
+    /// Dam break against Martin & Moyce (1952): run time against error.
+    Accuracy(AccuracyArgs),
+}
+
+/// How N and rcut are matched.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum MatchArg {
+    /// Eq. (2).
+    Theory,
+    /// The stored calibration of the scenario (`sphlab calibrate`).
+    Empirical,
+}
+
+/// Arguments of `sphlab bench timing`.
+#[derive(Args, Debug)]
+pub struct TimingArgs {
+    /// Scenario and shared options.
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// N values of the per-phase comparison (Fig. 6).
+    #[arg(long, value_delimiter = ',', default_value = "35,55")]
+    pub detail: Vec<usize>,
+    /// N values of the ratio sweep (Fig. 7).
+    #[arg(long, value_delimiter = ',', default_value = "20,30,40,50,60,70,80")]
+    pub sweep: Vec<usize>,
+    /// Timed steps per repeat.
+    #[arg(long, default_value_t = 100)]
+    pub steps: u64,
+    /// Untimed steps first.
+    #[arg(long, default_value_t = 20)]
+    pub warmup: u64,
+    /// Repeats (median and spread are reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    /// Also time the neighbour search over a whole run (Fig. 5).
+    #[arg(long)]
+    pub whole_run: bool,
+    /// Match N and rcut by eq. (2) or by the stored calibration.
+    #[arg(long = "match", value_enum, default_value = "theory")]
+    pub matching: MatchArg,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Output folder.
+    #[arg(long, default_value = "out/bench-timing")]
+    pub out: PathBuf,
+}
+
+/// Arguments of `sphlab bench accuracy`.
+#[derive(Args, Debug)]
+pub struct AccuracyArgs {
+    /// Scenario (default the dam break) and shared options.
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// Particles across the column width a.
+    #[arg(long, value_delimiter = ',', default_value = "10,15,20,30")]
+    pub resolutions: Vec<usize>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Output folder.
+    #[arg(long, default_value = "out/bench-accuracy")]
+    pub out: PathBuf,
+}
+
+/// Arguments of `sphlab calibrate`.
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// Scenario and shared options.
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// N values of the constant-N series.
+    #[arg(long, value_delimiter = ',', default_value = "20,30,40,50,60,70,80")]
+    pub n_values: Vec<usize>,
+    /// Cut-off radii of the constant-rcut series, in spacings.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1.6,1.8,2.0,2.2,2.4,2.6,2.8,3.0"
+    )]
+    pub rcut_spacings: Vec<f64>,
+    /// Simulated time of each run (s); the second half is averaged.
+    #[arg(long, default_value_t = 0.2)]
+    pub time: f64,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Output folder for the CSV and the plot.
+    #[arg(long, default_value = "out/calibration")]
+    pub out: PathBuf,
+}
+
+fn load(a: &SolverArgs) -> Result<crate::scenario::Scenario, String> {
+    super::run::load_scenario(a)
+}
+
+/// `sphlab bench …`.
+pub fn bench(cmd: BenchCommand) -> i32 {
+    match cmd {
+        BenchCommand::Timing(a) => {
+            let s = match load(&a.solver) {
+                Ok(s) => s,
+                Err(e) => return bad_input(e),
+            };
+            let matching = match a.matching {
+                MatchArg::Theory => Matching::Theory,
+                MatchArg::Empirical => {
+                    match Calibration::load(&Calibration::path_for(&a.solver.scenario)) {
+                        Ok(c) => Matching::Empirical(c),
+                        Err(e) => return bad_input(e),
+                    }
+                }
+            };
+            if a.steps == 0 || a.repeats == 0 || a.detail.iter().chain(&a.sweep).any(|&n| n < 2) {
+                return bad_input("--steps and --repeats must be ≥ 1 and every N ≥ 2");
+            }
+            let pool = match thread_pool(a.threads) {
+                Ok(p) => p,
+                Err(e) => return bad_input(e),
+            };
+            let plan = TimingPlan {
+                detail: a.detail.clone(),
+                sweep: a.sweep.clone(),
+                warmup: a.warmup,
+                steps: a.steps,
+                repeats: a.repeats,
+                whole_run: a.whole_run,
+            };
+            let threads = pool.current_num_threads();
+            match pool.install(|| bench::timing::run(&s, &matching, &plan, threads, &a.out)) {
+                Ok(md) => {
+                    println!("{md}");
+                    eprintln!("written to {}", a.out.display());
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    1
+                }
+            }
+        }
+        BenchCommand::Accuracy(a) => {
+            let s = match load(&a.solver) {
+                Ok(s) => s,
+                Err(e) => return bad_input(e),
+            };
+            if a.resolutions.is_empty() || a.resolutions.iter().any(|&r| r < 4) {
+                return bad_input(
+                    "--resolutions: give particles across the column, each ≥ 4, e.g. 10,15,20,30",
+                );
+            }
+            let pool = match thread_pool(a.threads) {
+                Ok(p) => p,
+                Err(e) => return bad_input(e),
+            };
+            let threads = pool.current_num_threads();
+            match pool.install(|| bench::accuracy::run(&s, &a.resolutions, threads, &a.out)) {
+                Ok(md) => {
+                    println!("{md}");
+                    eprintln!("written to {}", a.out.display());
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    1
+                }
+            }
+        }
+    }
+}
+
+/// `sphlab calibrate`.
+pub fn calibrate(a: CalibrateArgs) -> i32 {
+    let s = match load(&a.solver) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    if !(a.time.is_finite() && a.time > 0.0)
+        || a.n_values.iter().any(|&n| n < 2)
+        || a.rcut_spacings.iter().any(|&r| !(r > 0.5))
+    {
+        return bad_input("--time must be > 0, every N ≥ 2 and every rcut > 0.5 spacings");
+    }
+    let pool = match thread_pool(a.threads) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let store = Calibration::path_for(&a.solver.scenario);
+    match pool.install(|| {
+        bench::calibrate::calibrate(&s, &a.n_values, &a.rcut_spacings, a.time, &a.out, &store)
+    }) {
+        Ok(c) => {
+            let k = c.coefficients_si;
+            let p = c.coefficients_per_spacing;
+            println!(
+                "N = {:.4e}·rcut³ {:+.4e}·rcut² {:+.4e}·rcut {:+.3}   (rcut in m, dx = {} m)",
+                k[3], k[2], k[1], k[0], c.spacing
+            );
+            println!(
+                "N = {:.4}·ρ³ {:+.4}·ρ² {:+.4}·ρ {:+.3}   (ρ = rcut/dx)",
+                p[3], p[2], p[1], p[0]
+            );
+            println!(
+                "stored in {} (used by --match empirical); table and plot in {}",
+                store.display(),
+                a.out.display()
+            );
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
