@@ -99,11 +99,12 @@ pub fn fit_cubic(pts: &[(f64, f64)]) -> [f64; 4] {
         if d.abs() < 1e-300 {
             continue;
         }
-        for r in 0..4 {
+        let pivot_row = a[col];
+        for (r, row) in a.iter_mut().enumerate() {
             if r != col {
-                let f = a[r][col] / d;
-                for c in col..5 {
-                    a[r][c] -= f * a[col][c];
+                let f = row[col] / d;
+                for (x, p) in row.iter_mut().zip(pivot_row.iter()).skip(col) {
+                    *x -= f * p;
                 }
             }
         }

@@ -190,7 +190,7 @@ pub fn calibrate(a: CalibrateArgs) -> i32 {
     };
     if !(a.time.is_finite() && a.time > 0.0)
         || a.n_values.iter().any(|&n| n < 2)
-        || a.rcut_spacings.iter().any(|&r| !(r > 0.5))
+        || a.rcut_spacings.iter().any(|&r| r.is_nan() || r <= 0.5)
     {
         return bad_input("--time must be > 0, every N ≥ 2 and every rcut > 0.5 spacings");
     }

@@ -236,7 +236,7 @@ impl NeighborSearch {
         self.wall_counts.clear();
         self.wall_counts.resize(layout.n_static, 0);
         let w = &self.walls;
-        for &j in &w.indices_flat()[..] {
+        for &j in w.indices_flat() {
             self.wall_counts[j as usize - off] += 1;
         }
         self.wall_rows.clear();

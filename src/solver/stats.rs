@@ -132,7 +132,7 @@ pub fn compute(
             part.nb += nb as u64;
             part.nb_min = part.nb_min.min(nb);
             part.nb_max = part.nb_max.max(nb);
-            part.inter += search.interactions.row_len(i) as u64 + 1;
+            part.inter += (search.interactions.row_len(i) + search.walls.row_len(i)) as u64 + 1;
             part.cut += cut as f64;
             part.cut_min = part.cut_min.min(cut);
             part.cut_max = part.cut_max.max(cut);
