@@ -4,6 +4,7 @@
 
 pub mod accuracy;
 pub mod calibrate;
+pub mod stress;
 pub mod timing;
 
 use crate::neighbors::{Method, radius_for_count};

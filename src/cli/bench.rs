@@ -226,3 +226,83 @@ pub fn calibrate(a: CalibrateArgs) -> i32 {
         }
     }
 }
+
+/// Arguments of `sphlab stress`.
+#[derive(Args, Debug)]
+pub struct StressArgs {
+    /// Scenario files (default: the three shipped scenes).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "scenarios/dam_break.toml,scenarios/hydrostatic.toml,scenarios/side_gap.toml"
+    )]
+    pub scenarios: Vec<PathBuf>,
+    /// CFL numbers to sweep.
+    #[arg(long, value_delimiter = ',', default_value = "0.2,0.4,0.6,0.8,1.0,1.2")]
+    pub cfl: Vec<f32>,
+    /// Simulated time of each run (default: 1 s for the dam break and the side gap, time for
+    /// the surge to hit the far wall and slosh back; 3 s for the still tank).
+    #[arg(long)]
+    pub end: Option<f64>,
+    /// Only method A and B, the cubic kernel and the paper's speed of sound (a quick map).
+    #[arg(long)]
+    pub quick: bool,
+    /// Override scenario keys of every scene (e.g. --set spacing=0.007).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Output folder.
+    #[arg(long, default_value = "out/stress")]
+    pub out: PathBuf,
+}
+
+/// `sphlab stress`.
+pub fn stress(a: StressArgs) -> i32 {
+    let mut scenes = Vec::new();
+    for p in &a.scenarios {
+        let s = match crate::scenario::load(p, &a.set) {
+            Ok(s) => s,
+            Err(e) => return bad_input(e),
+        };
+        let end = a.end.unwrap_or(if s.name.contains("hydrostatic") {
+            3.0
+        } else {
+            1.0
+        });
+        scenes.push((s, end));
+    }
+    if a.cfl.is_empty()
+        || a.cfl
+            .iter()
+            .any(|c| !(c.is_finite() && *c > 0.0 && *c <= 2.0))
+    {
+        return bad_input("--cfl: give CFL numbers in (0, 2], e.g. 0.2,0.4,0.8");
+    }
+    if a.end.is_some_and(|e| !(e.is_finite() && e > 0.0)) {
+        return bad_input("--end must be a time > 0 in seconds");
+    }
+    let mut plan = bench::stress::StressPlan::full(scenes, a.cfl.clone());
+    if a.quick {
+        plan.variants.truncate(2);
+        plan.kernels.truncate(1);
+        plan.sounds.truncate(1);
+    }
+    let pool = match thread_pool(a.threads) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let threads = pool.current_num_threads();
+    match pool.install(|| bench::stress::run(&plan, threads, &a.out)) {
+        Ok((md, _)) => {
+            println!("{md}");
+            eprintln!("written to {}", a.out.display());
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}

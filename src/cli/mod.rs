@@ -40,6 +40,8 @@ pub enum Command {
     Bench(bench::BenchCommand),
     /// Measure the N ↔ rcut relation and fit eq. (3).
     Calibrate(bench::CalibrateArgs),
+    /// The stability map: scenario × method × kernel × CFL × speed of sound.
+    Stress(bench::StressArgs),
 }
 
 /// Neighbour method on the command line.
@@ -183,6 +185,7 @@ pub fn main() -> i32 {
         Some(Command::Compare(args)) => compare::compare(args),
         Some(Command::Bench(cmd)) => bench::bench(cmd),
         Some(Command::Calibrate(args)) => bench::calibrate(args),
+        Some(Command::Stress(args)) => bench::stress(args),
         None => {
             eprintln!(
                 "sphlab: give a command, e.g. `sphlab run scenarios/dam_break.toml` (see --help)"
