@@ -264,6 +264,8 @@ impl Solver {
     /// Change the physical constants; takes effect at the next step.
     pub fn set_params(&mut self, params: SphParams) {
         self.params = params;
+        // The speed bound of the blow-up detector follows the speed of sound.
+        self.limits.max_speed = (5.0 * self.reference_speed()).max(params.speed_of_sound);
     }
 
     /// Sort the walls into the cells (once per grid shape: walls do not move).
