@@ -23,6 +23,8 @@ pub struct Outcome {
     pub blew_up: Option<BlowUp>,
     /// Stopped by the user (Ctrl-C).
     pub interrupted: bool,
+    /// Seconds spent in the observers (logging, progress) between steps.
+    pub observer_time: f64,
 }
 
 /// Something that watches a run between steps (a logger, a GUI feed).
@@ -158,18 +160,22 @@ pub fn run(
                 }
             }
         }
+        let t = std::time::Instant::now();
         for o in observers.iter_mut() {
             o.stepped(solver, sampled);
         }
+        outcome.observer_time += t.elapsed().as_secs_f64();
         if let Err(b) = result {
             outcome.blew_up = Some(b);
             break;
         }
     }
     outcome.completed = outcome.blew_up.is_none() && !outcome.interrupted;
+    let t = std::time::Instant::now();
     for o in observers.iter_mut() {
         o.finished(solver, &outcome);
     }
+    outcome.observer_time += t.elapsed().as_secs_f64();
     outcome
 }
 

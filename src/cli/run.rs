@@ -238,6 +238,11 @@ pub fn run(args: RunArgs) -> i32 {
             solver.escaped
         );
         print_phase_table(&solver);
+        println!(
+            "logging and progress between steps: {:.3} s ({:.1}% of the step time)",
+            outcome.observer_time,
+            100.0 * outcome.observer_time / solver.totals.total().max(1e-12)
+        );
         if let Some(path) = &args.summary {
             let json = summary::summary(&scenario, &solver, &series, &outcome, wall, threads);
             let text = serde_json::to_string_pretty(&json).expect("summary serialises");

@@ -63,6 +63,7 @@ pub fn summary(
             "interrupted": outcome.interrupted,
             "blew_up": outcome.blew_up.as_ref().map(|b| b.to_string()),
         },
+        "observer_time": outcome.observer_time,
         "final": solver.stats,
         "series": ser,
     })
