@@ -17,3 +17,5 @@ pub mod report;
 pub mod scenario;
 pub mod solver;
 pub mod sph;
+#[cfg(feature = "viewer")]
+pub mod ui;

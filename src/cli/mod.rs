@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod compare;
 pub mod logargs;
+pub mod panel;
 pub mod run;
 pub mod summary;
 
@@ -42,6 +43,9 @@ pub enum Command {
     Calibrate(bench::CalibrateArgs),
     /// The stability map: scenario × method × kernel × CFL × speed of sound.
     Stress(bench::StressArgs),
+    /// The interactive simulator: the Rerun viewer and a control panel in one window
+    /// (also what a bare `sphlab` opens, on scenarios/dam_break.toml).
+    Panel(panel::PanelArgs),
 }
 
 /// Neighbour method on the command line.
@@ -186,12 +190,8 @@ pub fn main() -> i32 {
         Some(Command::Bench(cmd)) => bench::bench(cmd),
         Some(Command::Calibrate(args)) => bench::calibrate(args),
         Some(Command::Stress(args)) => bench::stress(args),
-        None => {
-            eprintln!(
-                "sphlab: give a command, e.g. `sphlab run scenarios/dam_break.toml` (see --help)"
-            );
-            EXIT_BAD_INPUT
-        }
+        Some(Command::Panel(args)) => panel::panel(args),
+        None => panel::panel(panel::PanelArgs::default()),
     }
 }
 

@@ -1,0 +1,18 @@
+//! The interactive simulator (`sphlab panel`, and `sphlab` with no arguments): one window
+//! with the embedded Rerun viewer and an egui control panel. Built with the `viewer`
+//! feature (on by default).
+//!
+//! * [`worker`]: the solver thread. It owns the solver(s) and the recording stream, takes
+//!   [`Command`]s over a channel between steps and reports [`Status`]es; usable without a
+//!   display (the tests drive it headless).
+//! * [`panel`]: the panel's state and drawing ([`panel_ui`]); every change becomes a
+//!   [`Command`] in [`PanelState::outbox`]. Testable with `egui_kittest`.
+//! * [`app`]: the eframe window that puts the two together with the viewer.
+
+pub mod app;
+pub mod panel;
+pub mod worker;
+
+pub use app::{AppError, AppOptions, display_available, run_app};
+pub use panel::{LaneEdit, Matching, PanelState, panel_ui};
+pub use worker::{Command, LaneStatus, Status, Worker, WorkerOptions};
