@@ -358,6 +358,17 @@ impl Scenario {
         })
     }
 
+    /// The neighbour settings the scenario asks for, rcut resolved.
+    pub fn neighbor_settings(&self) -> crate::neighbors::NeighborSettings {
+        crate::neighbors::NeighborSettings {
+            method: self.neighbors.method,
+            neighbors: self.neighbors.count,
+            rcut: self.resolved_rcut(),
+            cell_factor: self.neighbors.cell_factor,
+            exact: self.neighbors.exact,
+        }
+    }
+
     /// Particle volume dx³.
     pub fn particle_volume(&self) -> f32 {
         self.spacing * self.spacing * self.spacing

@@ -118,13 +118,7 @@ impl Solver {
             fixed_dt: s.time.dt,
             mass: s.fluid.density * s.particle_volume(),
         };
-        let settings = NeighborSettings {
-            method: s.neighbors.method,
-            neighbors: s.neighbors.count,
-            rcut: s.resolved_rcut(),
-            cell_factor: s.neighbors.cell_factor,
-            exact: s.neighbors.exact,
-        };
+        let settings = s.neighbor_settings();
         let geometry = Geometry {
             tank_min: scene.tank_min,
             tank_max: scene.tank_max,

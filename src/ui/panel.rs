@@ -122,13 +122,7 @@ pub struct PanelState {
 impl PanelState {
     /// The panel for a scenario (as loaded from `path`), before any status arrives.
     pub fn new(s: &Scenario, path: &Path) -> PanelState {
-        let settings = NeighborSettings {
-            method: s.neighbors.method,
-            neighbors: s.neighbors.count,
-            rcut: s.resolved_rcut(),
-            cell_factor: s.neighbors.cell_factor,
-            exact: s.neighbors.exact,
-        };
+        let settings = s.neighbor_settings();
         let a = LaneEdit::from_settings(&settings);
         let b = LaneEdit {
             method: other(a.method),
