@@ -1,17 +1,13 @@
 //! `sphlab compare`: two solvers from the identical initial state, in lockstep, logged into
 //! one recording under two names (the paper's side-by-side figures in one window).
 
-use super::run::{
-    check_memory, check_solver, check_writable, end_of, interrupt_flag, print_phase_table,
-    thread_pool,
-};
+use super::run::{check_memory, check_solver, interrupt_flag, print_phase_table};
 use super::{EXIT_BLEW_UP, EXIT_INTERRUPTED, LogArgs, SolverArgs, bad_input, summary};
 use crate::driver::{self, Control, Lane, Series};
 use crate::logging::{self, RerunLogger};
 use crate::scenario::{self, Scenario};
 use crate::solver::Solver;
 use clap::Args;
-use std::path::PathBuf;
 use std::time::Instant;
 
 /// Arguments of `sphlab compare`.
@@ -28,23 +24,9 @@ pub struct CompareArgs {
     /// Settings of run B, as for --a (default: method=knn).
     #[arg(long, value_name = "KEY=VALUE,...", default_value = "method=knn")]
     pub b: String,
-    /// End time in seconds (default: the scenario's time.end).
-    #[arg(
-        long,
-        value_name = "T",
-        conflicts_with = "steps",
-        allow_negative_numbers = true
-    )]
-    pub end: Option<f64>,
-    /// Number of steps of each run instead of an end time.
-    #[arg(long, value_name = "K")]
-    pub steps: Option<u64>,
-    /// Worker threads (default: all cores).
-    #[arg(long, value_name = "T", value_parser = clap::value_parser!(u16).range(1..))]
-    pub threads: Option<u16>,
-    /// Write a JSON summary of both runs: {"a": …, "b": …, "kinetic_energy_max_rel_diff": …}.
-    #[arg(long, value_name = "FILE.json")]
-    pub summary: Option<PathBuf>,
+    /// End, threads and summary file ({"a": …, "b": …, "kinetic_energy_max_rel_diff": …}).
+    #[command(flatten)]
+    pub control: super::ControlArgs,
     /// Where and how to log.
     #[command(flatten)]
     pub log: LogArgs,
@@ -145,21 +127,12 @@ pub fn compare(args: CompareArgs) -> i32 {
     if name_b == name_a {
         name_b = format!("{name_b}_b");
     }
-    let end = match end_of(&sa, args.end, args.steps) {
-        Ok(e) => e,
+    let (end, pool) = match args.control.prepare(&sa) {
+        Ok(x) => x,
         Err(e) => return bad_input(e),
     };
-    if let Some(p) = &args.summary
-        && let Err(e) = check_writable(p, "--summary")
-    {
-        return bad_input(e);
-    }
     let log_opts = match args.log.check() {
         Ok(o) => o,
-        Err(e) => return bad_input(e),
-    };
-    let pool = match thread_pool(args.threads) {
-        Ok(p) => p,
         Err(e) => return bad_input(e),
     };
     let threads = pool.current_num_threads();
@@ -228,7 +201,7 @@ pub fn compare(args: CompareArgs) -> i32 {
             tb / ta.max(1e-300),
             100.0 * diff
         );
-        if let Some(path) = &args.summary {
+        if let Some(path) = &args.control.summary {
             let json = serde_json::json!({
                 "a": summary::summary(&sa, &a, &series_a, &outcomes[0], wall, threads),
                 "b": summary::summary(&sb, &b, &series_b, &outcomes[1], wall, threads),

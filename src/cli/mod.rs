@@ -149,6 +149,20 @@ pub struct RunArgs {
     /// Scenario and solver options.
     #[command(flatten)]
     pub solver: SolverArgs,
+    /// End, threads and summary file.
+    #[command(flatten)]
+    pub control: ControlArgs,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Where and how to log.
+    #[command(flatten)]
+    pub log: LogArgs,
+}
+
+/// When a run ends, on how many threads, and where its summary goes (`run` and `compare`).
+#[derive(Args, Debug, Clone, Default)]
+pub struct ControlArgs {
     /// End time in seconds (default: the scenario's time.end).
     #[arg(
         long,
@@ -157,21 +171,30 @@ pub struct RunArgs {
         allow_negative_numbers = true
     )]
     pub end: Option<f64>,
-    /// Number of steps instead of an end time.
+    /// Number of steps (of each run) instead of an end time.
     #[arg(long, value_name = "K")]
     pub steps: Option<u64>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "T", value_parser = clap::value_parser!(u16).range(1..))]
     pub threads: Option<u16>,
-    /// Write a JSON summary of the run (schema in README.md).
+    /// Write a JSON summary (schema in README.md).
     #[arg(long, value_name = "FILE.json")]
     pub summary: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
-    /// Where and how to log.
-    #[command(flatten)]
-    pub log: LogArgs,
+}
+
+impl ControlArgs {
+    /// Check the flags against the scenario before any work: the end condition, the
+    /// summary path, the thread pool.
+    pub fn prepare(
+        &self,
+        s: &crate::scenario::Scenario,
+    ) -> Result<(crate::driver::End, rayon::ThreadPool), String> {
+        let end = run::end_of(s, self.end, self.steps)?;
+        if let Some(p) = &self.summary {
+            run::check_writable(p, "--summary")?;
+        }
+        Ok((end, run::thread_pool(self.threads)?))
+    }
 }
 
 /// Parse the command line and run; returns the exit code.

@@ -141,10 +141,10 @@ fn record(args: PanelArgs, path: PathBuf) -> i32 {
             kernel: None,
             set: args.set,
         },
-        end: None,
-        steps: None,
-        threads: args.threads,
-        summary: None,
+        control: super::ControlArgs {
+            threads: args.threads,
+            ..super::ControlArgs::default()
+        },
         quiet: false,
         log,
     };

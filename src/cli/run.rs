@@ -162,24 +162,15 @@ pub fn run(args: RunArgs) -> i32 {
         Ok(s) => s,
         Err(e) => return bad_input(e),
     };
-    let end = match end_of(&scenario, args.end, args.steps) {
-        Ok(e) => e,
-        Err(e) => return bad_input(e),
-    };
     if let Err(e) = check_memory(&scenario) {
         return bad_input(format!("{}: {e}", args.solver.scenario.display()));
     }
-    if let Some(p) = &args.summary
-        && let Err(e) = check_writable(p, "--summary")
-    {
-        return bad_input(e);
-    }
-    let log_opts = match args.log.check() {
-        Ok(o) => o,
+    let (end, pool) = match args.control.prepare(&scenario) {
+        Ok(x) => x,
         Err(e) => return bad_input(e),
     };
-    let pool = match thread_pool(args.threads) {
-        Ok(p) => p,
+    let log_opts = match args.log.check() {
+        Ok(o) => o,
         Err(e) => return bad_input(e),
     };
     let threads = pool.current_num_threads();
@@ -243,7 +234,7 @@ pub fn run(args: RunArgs) -> i32 {
             outcome.observer_time,
             100.0 * outcome.observer_time / solver.totals.total().max(1e-12)
         );
-        if let Some(path) = &args.summary {
+        if let Some(path) = &args.control.summary {
             let json = summary::summary(&scenario, &solver, &series, &outcome, wall, threads);
             let text = serde_json::to_string_pretty(&json).expect("summary serialises");
             if let Err(e) = std::fs::write(path, text) {
