@@ -80,7 +80,7 @@ impl Series {
     /// Record the solver's current state.
     pub fn sample(&mut self, solver: &mut Solver) {
         let probes = solver.evaluate_probes();
-        let s = &solver.stats;
+        let s = *solver.stats();
         let builtin = [
             s.kinetic_energy,
             s.potential_energy,

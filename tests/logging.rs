@@ -38,11 +38,11 @@ struct Recorder {
 
 impl Observer for Recorder {
     fn started(&mut self, s: &mut Solver) {
-        self.kinetic.insert(s.step, s.stats.kinetic_energy);
+        self.kinetic.insert(s.step, s.stats().kinetic_energy);
         self.active.insert(s.step, s.particles.n_active);
     }
     fn stepped(&mut self, s: &mut Solver, _sampled: bool) {
-        self.kinetic.insert(s.step, s.stats.kinetic_energy);
+        self.kinetic.insert(s.step, s.stats().kinetic_energy);
         self.active.insert(s.step, s.particles.n_active);
     }
 }

@@ -146,8 +146,8 @@ fn dam_break(method: &str) {
         ],
     );
     let mut solver = Solver::from_scenario(&s);
-    let e0 = solver.stats.kinetic_energy + solver.stats.potential_energy;
-    let pe0 = solver.stats.potential_energy;
+    let e0 = solver.stats().kinetic_energy + solver.stats().potential_energy;
+    let pe0 = solver.stats().potential_energy;
     let (outcome, series) = run(&mut solver, End::Time(1.0), 0.005);
     assert!(outcome.completed, "{method}: {outcome:?}");
     assert_eq!(
@@ -205,7 +205,7 @@ fn results_do_not_depend_on_the_thread_count() {
         pool.install(|| {
             let mut solver = Solver::from_scenario(&s);
             run(&mut solver, End::Steps(60), 0.0);
-            (solver.particles.pos.clone(), solver.stats.kinetic_energy)
+            (solver.particles.pos.clone(), solver.stats().kinetic_energy)
         })
     };
     let a = state(1);
@@ -220,7 +220,7 @@ fn switching_method_mid_run_carries_the_state_over() {
     let s = load("scenarios/dam_break.toml", &["spacing=0.0071438"]);
     let mut solver = Solver::from_scenario(&s);
     run(&mut solver, End::Steps(50), 0.0);
-    let ke = solver.stats.kinetic_energy;
+    let ke = solver.stats().kinetic_energy;
     let mut st = solver.search.settings;
     st.method = sphlab::neighbors::Method::Knn;
     st.cell_factor = 1.26;
@@ -230,8 +230,48 @@ fn switching_method_mid_run_carries_the_state_over() {
         solver.search.settings.method,
         sphlab::neighbors::Method::Knn
     );
-    assert!((solver.stats.kinetic_energy - ke).abs() < 0.2 * ke + 1e-9);
-    assert!(solver.stats.neighbors_min >= 2);
+    assert!((solver.stats().kinetic_energy - ke).abs() < 0.2 * ke + 1e-9);
+    assert!(solver.stats().neighbors_min >= 2);
     run(&mut solver, End::Steps(100), 0.0);
     assert_eq!(solver.escaped, 0);
+}
+
+/// The skips leave out work, not physics: with nothing leaving the domain, a run with every
+/// skip off (walls re-sorted each step, statistics every step, exit markers kept) ends in
+/// exactly the same state, and its lazily computed statistics equal the eager ones.
+#[test]
+fn skips_do_not_change_the_results() {
+    let s = load("scenarios/dam_break.toml", &["spacing=0.0095"]);
+    let mut on = Solver::from_scenario(&s);
+    let mut off = Solver::from_scenario(&s);
+    off.skips = sphlab::solver::Skips::NONE;
+    for _ in 0..150 {
+        on.step().unwrap();
+        off.step().unwrap();
+    }
+    assert_eq!(on.particles.pos, off.particles.pos);
+    assert_eq!(on.particles.rho, off.particles.rho);
+    assert_eq!(on.stats(), off.stats());
+    assert!(on.stats().kinetic_energy > 0.0);
+}
+
+/// Retiring: side-gap particles that leave the domain stop being computed (skips on), and
+/// stay active when retiring is switched off.
+#[test]
+fn leaving_particles_are_retired_only_with_the_skip() {
+    let s = load("scenarios/side_gap.toml", &["spacing=0.01"]);
+    let mut on = Solver::from_scenario(&s);
+    let mut off = Solver::from_scenario(&s);
+    off.skips = sphlab::solver::Skips::NONE;
+    let n = on.particles.n_fluid;
+    while on.time < 0.5 {
+        on.step().unwrap();
+    }
+    while off.time < 0.5 {
+        off.step().unwrap();
+    }
+    assert!(on.retired > 0, "nothing left the domain by t = 0.5 s");
+    assert_eq!(on.particles.n_active + on.retired + on.escaped, n);
+    assert_eq!(off.retired, 0);
+    assert_eq!(off.particles.n_active + off.escaped, n);
 }

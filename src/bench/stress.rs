@@ -103,7 +103,7 @@ struct Watch {
 
 impl Observer for Watch {
     fn stepped(&mut self, s: &mut Solver, _: bool) {
-        let st = &s.stats;
+        let st = *s.quick_stats();
         let dev = ((st.density_max as f64 / self.rho0 - 1.0).abs())
             .max((st.density_min as f64 / self.rho0 - 1.0).abs());
         self.max_dev = self.max_dev.max(dev);

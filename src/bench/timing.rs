@@ -65,7 +65,8 @@ fn measure(
         let mut solver = Solver::from_scenario(&s);
         let t = time_steps(&mut solver, plan.warmup, plan.steps)?;
         per.push(t.0);
-        nb = (solver.stats.neighbors_mean, solver.stats.interactions_mean);
+        let st = solver.stats();
+        nb = (st.neighbors_mean, st.interactions_mean);
     }
     let col = |k: usize| per.iter().map(|p| p[k]).collect::<Vec<f64>>();
     let totals: Vec<f64> = per.iter().map(|p| p.iter().sum()).collect();

@@ -3,6 +3,8 @@
 use super::run::thread_pool;
 use super::{SolverArgs, bad_input};
 use crate::bench::{self, Matching, calibrate::Calibration, timing::TimingPlan};
+use crate::driver::Observer;
+use crate::logging::{self, LogOptions, RerunLogger};
 use clap::{Args, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -13,6 +15,32 @@ pub enum BenchCommand {
     Timing(TimingArgs),
     /// Dam break against Martin & Moyce (1952): run time against error.
     Accuracy(AccuracyArgs),
+    /// What the skipped work saves: one scene with every skip on and with every skip off.
+    Skip(SkipArgs),
+}
+
+/// Arguments of `sphlab bench skip`.
+#[derive(Args, Debug)]
+pub struct SkipArgs {
+    /// Scenario (e.g. scenarios/side_gap.toml) and shared options.
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// Simulated time of each run (s).
+    #[arg(long, default_value_t = 0.6)]
+    pub end: f64,
+    /// Steps averaged into one point of the cost series.
+    #[arg(long, default_value_t = 100)]
+    pub bin: u64,
+    /// Do not log: time the solver alone (by default each run is recorded to
+    /// OUT/skips-on.rrd and OUT/skips-off.rrd, so that the logging skips count).
+    #[arg(long)]
+    pub headless: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Output folder.
+    #[arg(long, default_value = "out/bench-skip")]
+    pub out: PathBuf,
 }
 
 /// How N and rcut are matched.
@@ -152,6 +180,7 @@ pub fn bench(cmd: BenchCommand) -> i32 {
                 }
             }
         }
+        BenchCommand::Skip(a) => skip(a),
         BenchCommand::Accuracy(a) => {
             let s = match load(&a.solver) {
                 Ok(s) => s,
@@ -296,6 +325,53 @@ pub fn stress(a: StressArgs) -> i32 {
     let threads = pool.current_num_threads();
     match pool.install(|| bench::stress::run(&plan, threads, &a.out)) {
         Ok((md, _)) => {
+            println!("{md}");
+            eprintln!("written to {}", a.out.display());
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
+
+/// `sphlab bench skip`.
+fn skip(a: SkipArgs) -> i32 {
+    let s = match load(&a.solver) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    if !(a.end.is_finite() && a.end > 0.0) || a.bin == 0 {
+        return bad_input("--end must be > 0 s and --bin ≥ 1 step");
+    }
+    let pool = match thread_pool(a.threads) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let threads = pool.current_num_threads();
+    let out = a.out.clone();
+    let headless = a.headless;
+    let observer = |label: &'static str, _skips| -> Result<Option<Box<dyn Observer>>, String> {
+        if headless {
+            return Ok(None);
+        }
+        std::fs::create_dir_all(&out)
+            .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+        let file = out.join(format!("{}.rrd", label.replace(' ', "-")));
+        let sinks = logging::SinkOptions {
+            save: Some(file),
+            ..logging::SinkOptions::default()
+        };
+        let (rec, _) = logging::open_stream("sphlab", &sinks, label)?;
+        Ok(Some(Box::new(RerunLogger::new(
+            rec,
+            "skip",
+            LogOptions::default(),
+        ))))
+    };
+    match pool.install(|| bench::skip::run(&s, a.end, a.bin, threads, &a.out, observer)) {
+        Ok(md) => {
             println!("{md}");
             eprintln!("written to {}", a.out.display());
             0

@@ -203,8 +203,8 @@ pub fn compare(args: CompareArgs) -> i32 {
         );
         if let Some(path) = &args.control.summary {
             let json = serde_json::json!({
-                "a": summary::summary(&sa, &a, &series_a, &outcomes[0], wall, threads),
-                "b": summary::summary(&sb, &b, &series_b, &outcomes[1], wall, threads),
+                "a": summary::summary(&sa, &mut a, &series_a, &outcomes[0], wall, threads),
+                "b": summary::summary(&sb, &mut b, &series_b, &outcomes[1], wall, threads),
                 "names": [name_a, name_b],
                 "kinetic_energy_max_rel_diff": diff,
                 "step_time_ratio_b_over_a": tb / ta.max(1e-300),

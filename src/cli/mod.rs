@@ -155,6 +155,11 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Do the work normally skipped because nothing uses it (retired particles stay
+    /// active, walls re-sorted every step, statistics every step, …): only to measure what
+    /// the skips save (see `sphlab bench skip`).
+    #[arg(long)]
+    pub no_skip: bool,
     /// Where and how to log.
     #[command(flatten)]
     pub log: LogArgs,

@@ -141,6 +141,7 @@ fn record(args: PanelArgs, path: PathBuf) -> i32 {
             kernel: None,
             set: args.set,
         },
+        no_skip: false,
         control: super::ControlArgs {
             threads: args.threads,
             ..super::ControlArgs::default()

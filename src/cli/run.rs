@@ -176,6 +176,9 @@ pub fn run(args: RunArgs) -> i32 {
     let threads = pool.current_num_threads();
     pool.install(|| {
         let mut solver = Solver::from_scenario(&scenario);
+        if args.no_skip {
+            solver.skips = crate::solver::Skips::NONE;
+        }
         if let Err(e) = check_solver(&scenario, &solver) {
             return bad_input(format!("{}: {e}", args.solver.scenario.display()));
         }
@@ -235,7 +238,7 @@ pub fn run(args: RunArgs) -> i32 {
             100.0 * outcome.observer_time / solver.totals.total().max(1e-12)
         );
         if let Some(path) = &args.control.summary {
-            let json = summary::summary(&scenario, &solver, &series, &outcome, wall, threads);
+            let json = summary::summary(&scenario, &mut solver, &series, &outcome, wall, threads);
             let text = serde_json::to_string_pretty(&json).expect("summary serialises");
             if let Err(e) = std::fs::write(path, text) {
                 eprintln!("error: cannot write the summary `{}`: {e}", path.display());
@@ -295,9 +298,8 @@ impl driver::Observer for Progress {
                 .set_position((1000.0 * s.time / t).min(1000.0) as u64),
             End::Steps(_) => self.bar.set_position(s.step),
         }
-        self.bar.set_message(format!(
-            "step {} t={:.3}s KE={:.3e}J",
-            s.step, s.time, s.stats.kinetic_energy
-        ));
+        let ke = s.stats().kinetic_energy;
+        self.bar
+            .set_message(format!("step {} t={:.3}s KE={ke:.3e}J", s.step, s.time));
     }
 }

@@ -8,7 +8,7 @@ use serde_json::{Map, Value, json};
 /// Build the summary of a finished run.
 pub fn summary(
     scenario: &Scenario,
-    solver: &Solver,
+    solver: &mut Solver,
     series: &Series,
     outcome: &Outcome,
     wall_time: f64,
@@ -64,7 +64,7 @@ pub fn summary(
             "blew_up": outcome.blew_up.as_ref().map(|b| b.to_string()),
         },
         "observer_time": outcome.observer_time,
-        "final": solver.stats,
+        "final": *solver.stats(),
         "series": ser,
     })
 }

@@ -340,7 +340,9 @@ impl RerunLogger {
                 self.constant_cutoff = None;
                 true
             }
-            Method::Rcut => self.constant_cutoff != Some(settings.rcut),
+            Method::Rcut => {
+                self.constant_cutoff != Some(settings.rcut) || !solver.skips.constant_cutoff_once
+            }
         };
         if log_cutoff {
             let pts = self.cutoff_points(solver);
@@ -365,7 +367,7 @@ impl RerunLogger {
         self.check(r);
 
         // Statistics.
-        let s = solver.stats;
+        let s = *solver.stats();
         self.scalar("energy/kinetic", s.kinetic_energy);
         self.scalar("neighbors/mean", s.neighbors_mean);
         self.scalar("neighbors/min", s.neighbors_min as f64);

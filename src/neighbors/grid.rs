@@ -123,15 +123,29 @@ impl CellGrid {
     /// permutation (`perm[k]` = old index of the point that goes to slot `k`), with the points
     /// outside the grid last, and returns how many are inside. The caller reorders its arrays.
     pub fn sort_dynamic(&mut self, pos: &[Vec3A], perm: &mut Vec<u32>) -> usize {
-        self.counting_sort(pos, Group::Dynamic, perm)
+        self.counting_sort(pos, Group::Dynamic, perm, false)
+    }
+
+    /// Like [`CellGrid::sort_dynamic`], but points outside the grid (with finite
+    /// coordinates) are kept, binned into the nearest boundary cell. This is the work the
+    /// solver does when retiring is switched off (`Skips::retire == false`), to measure what
+    /// retiring saves; non-finite points still go last.
+    pub fn sort_dynamic_keep_outside(&mut self, pos: &[Vec3A], perm: &mut Vec<u32>) -> usize {
+        self.counting_sort(pos, Group::Dynamic, perm, true)
     }
 
     /// Bin the static group (walls); same contract as [`CellGrid::sort_dynamic`].
     pub fn sort_static(&mut self, pos: &[Vec3A], perm: &mut Vec<u32>) -> usize {
-        self.counting_sort(pos, Group::Static, perm)
+        self.counting_sort(pos, Group::Static, perm, false)
     }
 
-    fn counting_sort(&mut self, pos: &[Vec3A], group: Group, perm: &mut Vec<u32>) -> usize {
+    fn counting_sort(
+        &mut self,
+        pos: &[Vec3A],
+        group: Group,
+        perm: &mut Vec<u32>,
+        keep_outside: bool,
+    ) -> usize {
         let outside = self.num_cells() as u32;
         let mut ids = std::mem::take(&mut self.cell_ids);
         ids.resize(pos.len(), 0);
@@ -140,7 +154,13 @@ impl CellGrid {
             .with_min_len(4096)
             .for_each(|(id, &p)| {
                 let c = self.cell_id_of(p);
-                *id = if c == OUTSIDE { outside } else { c };
+                *id = if c != OUTSIDE {
+                    c
+                } else if keep_outside && p.is_finite() {
+                    self.id(self.coords_clamped(p)) as u32
+                } else {
+                    outside
+                };
             });
         let start = match group {
             Group::Dynamic => &mut self.dyn_start,

@@ -6,12 +6,14 @@ pub mod blowup;
 pub mod geometry;
 pub mod phases;
 pub mod probes;
+pub mod skips;
 pub mod state;
 pub mod stats;
 
 pub use blowup::{BlowUp, Limits};
 pub use geometry::{Geometry, MAX_OPENINGS, Where};
 pub use phases::{PHASE_NAMES, Phase, PhaseTimes};
+pub use skips::Skips;
 pub use state::Particles;
 pub use stats::StepStats;
 
@@ -75,8 +77,12 @@ pub struct Solver {
     pub phases: PhaseTimes,
     /// Phase times summed over all steps.
     pub totals: PhaseTimes,
-    /// Statistics of the last step.
-    pub stats: StepStats,
+    /// Statistics of the last step (read them with [`Solver::stats`]).
+    stats: StepStats,
+    /// `stats` holds only the blow-up quantities of the last step (lazy statistics).
+    stats_stale: bool,
+    /// Work skipped because nothing uses it (all on by default).
+    pub skips: Skips,
     /// Blow-up thresholds.
     pub limits: Limits,
     /// Height of the initial fluid (m), for speed scales.
@@ -197,6 +203,8 @@ impl Solver {
             phases: PhaseTimes::default(),
             totals: PhaseTimes::default(),
             stats: StepStats::default(),
+            stats_stale: false,
+            skips: Skips::ALL,
             limits: Limits {
                 max_speed: (5.0 * v_ref).max(params.speed_of_sound),
                 max_density_deviation: 0.3,
@@ -220,9 +228,33 @@ impl Solver {
         solver.dt = solver.next_dt();
         solver.initial_dt = solver.dt;
         solver.limits.min_dt = 1e-3 * solver.dt;
-        let (st, _) = solver.compute_stats();
+        let (st, _) = solver.compute_stats(true);
         solver.stats = st;
         solver
+    }
+
+    /// The statistics of the last step that are computed every step, whatever the skips:
+    /// step, time, dt, density range, largest speed, active/retired/escaped counts and the
+    /// knn report. The energies and neighbour statistics may be stale: use [`Solver::stats`].
+    pub fn quick_stats(&self) -> &StepStats {
+        &self.stats
+    }
+
+    /// Statistics of the last step. With lazy statistics (the default) the parts that only
+    /// feed logging are computed here, on first read after a step, and timed under `stats`.
+    pub fn stats(&mut self) -> &StepStats {
+        if self.stats_stale {
+            let t = Instant::now();
+            let dt = self.stats.dt;
+            let (mut st, _) = self.compute_stats(true);
+            st.dt = dt;
+            self.stats = st;
+            self.stats_stale = false;
+            let e = t.elapsed().as_secs_f64();
+            self.phases[Phase::Stats] += e;
+            self.totals[Phase::Stats] += e;
+        }
+        &self.stats
     }
 
     /// Particle volume dx³.
@@ -290,9 +322,11 @@ impl Solver {
         self.step += 1;
         let next = self.next_dt();
         let t5 = Instant::now();
-        let (mut st, worst) = self.compute_stats();
+        let full = !self.skips.lazy_stats;
+        let (mut st, worst) = self.compute_stats(full);
         st.dt = dt;
         self.stats = st;
+        self.stats_stale = !full;
         let verdict = self.check(&worst, next);
         self.dt = next;
         let t6 = Instant::now();
@@ -314,7 +348,7 @@ impl Solver {
         let n = p.n_active;
         let half = 0.5 * dt;
         let geo = &self.geometry;
-        let track = geo.tracks_exits();
+        let track = geo.tracks_exits() || !self.skips.exits_only_when_needed;
         let n_chunks = n.div_ceil(CHUNK_ROWS);
         self.scratch.moves.clear();
         self.scratch.moves.resize(n_chunks, MoveCounts::default());
@@ -376,7 +410,21 @@ impl Solver {
         let p = &mut self.particles;
         let n = p.n_active;
         let s = &mut self.scratch;
-        let inside = self.search.grid.sort_dynamic(&p.pos[..n], &mut s.perm);
+        if !self.skips.static_walls {
+            // The reference without the skip: walls re-sorted with the fluid every step.
+            let off = p.n_fluid;
+            self.search.grid.sort_static(&p.pos[off..], &mut s.perm);
+            permute(&mut p.pos[off..], &s.perm, &mut s.v3);
+            permute(&mut p.rho[off..], &s.perm, &mut s.f);
+            permute(&mut p.pressure[off..], &s.perm, &mut s.f);
+        }
+        let inside = if self.skips.retire {
+            self.search.grid.sort_dynamic(&p.pos[..n], &mut s.perm)
+        } else {
+            self.search
+                .grid
+                .sort_dynamic_keep_outside(&p.pos[..n], &mut s.perm)
+        };
         let perm = &s.perm;
         permute(&mut p.pos[..n], perm, &mut s.v3);
         permute(&mut p.vel[..n], perm, &mut s.v3);
@@ -384,7 +432,7 @@ impl Solver {
         permute(&mut p.rho[..n], perm, &mut s.f);
         permute(&mut p.drho[..n], perm, &mut s.f);
         permute(&mut p.id[..n], perm, &mut s.u);
-        if self.geometry.tracks_exits() {
+        if self.geometry.tracks_exits() || !self.skips.exits_only_when_needed {
             permute(&mut p.exited[..n], perm, &mut s.b);
         }
         let gone = n - inside;
@@ -492,8 +540,9 @@ impl Solver {
         )
     }
 
-    fn compute_stats(&mut self) -> (StepStats, stats::Worst) {
+    fn compute_stats(&mut self, full: bool) -> (StepStats, stats::Worst) {
         let (mut st, worst) = stats::compute(
+            full,
             &self.particles,
             &self.search,
             self.params.mass,
@@ -568,6 +617,7 @@ impl Solver {
 
     /// Evaluate the scenario's probes at the current state (time counted under `stats`).
     pub fn evaluate_probes(&mut self) -> Vec<f64> {
+        let max_cutoff = self.stats().cutoff_max;
         let t = Instant::now();
         let input = probes::ProbeInput {
             particles: &self.particles,
@@ -576,7 +626,7 @@ impl Solver {
             floor: self.geometry.tank_min.z,
             domain: (self.geometry.domain_lo, self.geometry.domain_hi),
             kernel: self.params.kernel,
-            max_cutoff: self.stats.cutoff_max,
+            max_cutoff,
             outflow: self.outflow.iter().sum(),
         };
         let v = self.probes.evaluate(&input).to_vec();

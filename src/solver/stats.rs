@@ -109,8 +109,11 @@ pub fn neighbor_count(search: &NeighborSearch, i: usize) -> u32 {
 }
 
 /// Compute the statistics of the active fluid; fills everything but the bookkeeping
-/// fields (step, time, dt, counts), which the solver owns.
+/// fields (step, time, dt, counts), which the solver owns. With `full == false` only what
+/// the blow-up checks need (finiteness, speed, density) is computed; the energies and the
+/// neighbour and cut-off statistics are left at zero.
 pub fn compute(
+    full: bool,
     p: &Particles,
     search: &NeighborSearch,
     mass: f32,
@@ -124,18 +127,21 @@ pub fn compute(
     partials.resize(n_chunks, Partial::default());
     partials.par_iter_mut().enumerate().for_each(|(c, part)| {
         for i in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(n) {
-            let (x, v, rho, cut) = (p.pos[i], p.vel[i], p.rho[i], p.cutoff[i]);
+            let (x, v, rho) = (p.pos[i], p.vel[i], p.rho[i]);
             let v2 = v.length_squared();
-            part.ke += 0.5 * mass as f64 * v2 as f64;
-            part.pe -= mass as f64 * gravity.dot(x) as f64;
-            let nb = neighbor_count(search, i);
-            part.nb += nb as u64;
-            part.nb_min = part.nb_min.min(nb);
-            part.nb_max = part.nb_max.max(nb);
-            part.inter += (search.interactions.row_len(i) + search.walls.row_len(i)) as u64 + 1;
-            part.cut += cut as f64;
-            part.cut_min = part.cut_min.min(cut);
-            part.cut_max = part.cut_max.max(cut);
+            if full {
+                let cut = p.cutoff[i];
+                part.ke += 0.5 * mass as f64 * v2 as f64;
+                part.pe -= mass as f64 * gravity.dot(x) as f64;
+                let nb = neighbor_count(search, i);
+                part.nb += nb as u64;
+                part.nb_min = part.nb_min.min(nb);
+                part.nb_max = part.nb_max.max(nb);
+                part.inter += (search.interactions.row_len(i) + search.walls.row_len(i)) as u64 + 1;
+                part.cut += cut as f64;
+                part.cut_min = part.cut_min.min(cut);
+                part.cut_max = part.cut_max.max(cut);
+            }
             part.rho_min = part.rho_min.min(rho);
             part.rho_max = part.rho_max.max(rho);
             if part.worst.non_finite.is_none()

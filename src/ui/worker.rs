@@ -373,7 +373,7 @@ impl Lane {
 
     fn status(&self, name: &str) -> LaneStatus {
         let s = &self.solver;
-        let st = &s.stats;
+        let st = *s.stats();
         LaneStatus {
             name: name.to_string(),
             settings: s.search.settings,
