@@ -166,6 +166,67 @@ fn scatter(dst: &mut [u32], chunks: &[ChunkBuf], second: bool) {
     );
 }
 
+/// Visit the rows `0..out.len()` of two lists over the same rows in parallel:
+/// `f(row, a_entries, b_entries, out)` gets the row's slice of `va` (values aligned with the
+/// entries of `a`, e.g. a kernel gradient per pair), its slice of `vb` and its output slot.
+/// Splits recursively into blocks of [`CHUNK_ROWS`] rows: deterministic, no allocation.
+pub fn par_rows<T, F>(
+    a: &NeighborLists,
+    b: &NeighborLists,
+    va: &mut [f32],
+    vb: &mut [f32],
+    out: &mut [T],
+    f: &F,
+) where
+    T: Send,
+    F: Fn(usize, &mut [f32], &mut [f32], &mut T) + Sync,
+{
+    assert!(out.len() <= a.rows() && out.len() <= b.rows());
+    assert!(va.len() == a.total() && vb.len() == b.total());
+    let rows = out.len();
+    let (ea, eb) = (a.offsets[rows] as usize, b.offsets[rows] as usize);
+    par_rows_from(a, b, 0, &mut va[..ea], &mut vb[..eb], out, f);
+}
+
+fn par_rows_from<T, F>(
+    a: &NeighborLists,
+    b: &NeighborLists,
+    first: usize,
+    va: &mut [f32],
+    vb: &mut [f32],
+    out: &mut [T],
+    f: &F,
+) where
+    T: Send,
+    F: Fn(usize, &mut [f32], &mut [f32], &mut T) + Sync,
+{
+    let rows = out.len();
+    if rows <= CHUNK_ROWS {
+        let (mut va, mut vb) = (va, vb);
+        for (k, o) in out.iter_mut().enumerate() {
+            let row = first + k;
+            let (ra, rb) = (a.row_len(row), b.row_len(row));
+            let (ha, ta) = std::mem::take(&mut va).split_at_mut(ra);
+            let (hb, tb) = std::mem::take(&mut vb).split_at_mut(rb);
+            f(row, ha, hb, o);
+            va = ta;
+            vb = tb;
+        }
+        return;
+    }
+    // Split on a block boundary so that the blocks do not depend on the thread count.
+    let mid = (rows / 2).div_ceil(CHUNK_ROWS) * CHUNK_ROWS;
+    let sa = (a.offsets[first + mid] - a.offsets[first]) as usize;
+    let sb = (b.offsets[first + mid] - b.offsets[first]) as usize;
+    let (va0, va1) = va.split_at_mut(sa);
+    let (vb0, vb1) = vb.split_at_mut(sb);
+    let (o0, o1) = out.split_at_mut(mid);
+    rayon::join(
+        || par_rows_from(a, b, first, va0, vb0, o0, f),
+        || par_rows_from(a, b, first + mid, va1, vb1, o1, f),
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -184,5 +245,29 @@ mod tests {
         l.build(10, f);
         assert_eq!(l.rows(), 10);
         assert_eq!(l.row(9), &[9, 10][..]);
+    }
+
+    #[test]
+    fn par_rows_hands_each_row_its_own_entries() {
+        let mut a = NeighborLists::default();
+        let mut b = NeighborLists::default();
+        a.build(3000, |row, out| out.extend((0..row % 5).map(|k| k as u32)));
+        b.build(3000, |row, out| out.extend((0..row % 3).map(|k| k as u32)));
+        let mut va = vec![0.0; a.total()];
+        let mut vb = vec![0.0; b.total()];
+        let mut out = vec![0usize; 2999];
+        par_rows(&a, &b, &mut va, &mut vb, &mut out, &|row, ea, eb, o| {
+            assert_eq!((ea.len(), eb.len()), (row % 5, row % 3));
+            ea.iter_mut().for_each(|v| *v = row as f32);
+            eb.iter_mut().for_each(|v| *v = -(row as f32));
+            *o = row;
+        });
+        assert!(out.iter().enumerate().all(|(k, &r)| k == r));
+        for r in 0..2999 {
+            let (s, e) = (a.offsets()[r] as usize, a.offsets()[r + 1] as usize);
+            assert!(va[s..e].iter().all(|&v| v == r as f32));
+            let (s, e) = (b.offsets()[r] as usize, b.offsets()[r + 1] as usize);
+            assert!(vb[s..e].iter().all(|&v| v == -(r as f32)));
+        }
     }
 }

@@ -52,6 +52,8 @@ struct Scratch {
     bounds: Vec<StepBounds>,
     moves: Vec<MoveCounts>,
     stats: Vec<stats::Partial>,
+    cache: forces::PairCache,
+    packed: forces::Packed,
 }
 
 /// A weakly compressible SPH solver with a switchable neighbour search.
@@ -468,27 +470,38 @@ impl Solver {
         };
         let uniform = (search.settings.method == Method::Rcut).then_some(search.settings.rcut);
         let s = &mut self.scratch;
+        let walls = &search.wall_rows;
+        // Pack (x, ρ) of the fluid and of the walls that touch it: the only particles the
+        // lists reference.
+        s.packed.fit(p.pos.len());
+        s.packed.pack_xr(0..n, &p.pos, &p.rho);
+        for &w in walls {
+            let w = w as usize;
+            s.packed.xr[w] = p.pos[w].extend(p.rho[w]);
+        }
         let bounds = with_pair_kernel!(params.kernel, uniform, |k| {
             match params.density {
                 DensityMode::Summation => forces::summation_density(
                     k,
                     params.kernel,
                     params.mass,
-                    &p.pos,
+                    &s.packed.xr,
                     &p.cutoff,
                     lists,
+                    &mut s.cache,
                     &mut p.rho[..n],
                 ),
                 DensityMode::Continuity => {
-                    let fields = forces::Fields {
-                        pos: &p.pos,
-                        vel: &p.vel,
-                        rho: &p.rho,
-                        pressure: &p.pressure,
-                        cutoff: &p.cutoff,
-                        wall_offset: p.n_fluid,
-                    };
-                    forces::density_rate(k, params, fields, lists, &mut p.drho[..n]);
+                    forces::density_rate(
+                        k,
+                        params,
+                        &s.packed.xr,
+                        &p.vel,
+                        &p.cutoff,
+                        lists,
+                        &mut s.cache,
+                        &mut p.drho[..n],
+                    );
                     p.rho[..n]
                         .par_iter_mut()
                         .zip(p.drho[..n].par_iter())
@@ -496,7 +509,14 @@ impl Solver {
                         .for_each(|(r, d)| *r += *d * dt);
                 }
             }
-            forces::fluid_pressure(params, &p.rho[..n], &mut p.pressure[..n]);
+            s.packed.pack_xr(0..n, &p.pos, &p.rho);
+            forces::fluid_pressure(
+                params,
+                &p.rho[..n],
+                &p.vel[..n],
+                &mut p.pressure[..n],
+                &mut s.packed.vp[..n],
+            );
             let fields = forces::Fields {
                 pos: &p.pos,
                 vel: &p.vel,
@@ -505,21 +525,24 @@ impl Solver {
                 cutoff: &p.cutoff,
                 wall_offset: p.n_fluid,
             };
-            let walls = &search.wall_rows;
             boundary::wall_pressure(k, params, fields, &search.wall_lists, walls, &mut s.walls);
             for (&w, &(pw, rw)) in walls.iter().zip(&s.walls) {
-                p.pressure[w as usize] = pw;
-                p.rho[w as usize] = rw;
+                let w = w as usize;
+                p.pressure[w] = pw;
+                p.rho[w] = rw;
+                s.packed.xr[w].w = rw;
+                s.packed.vp[w] = Vec3A::ZERO.extend(pw / (rw * rw));
             }
-            let fields = forces::Fields {
-                pos: &p.pos,
-                vel: &p.vel,
-                rho: &p.rho,
-                pressure: &p.pressure,
-                cutoff: &p.cutoff,
-                wall_offset: p.n_fluid,
-            };
-            forces::fluid_forces(k, params, fields, lists, &mut p.acc[..n], &mut s.bounds)
+            forces::fluid_forces(
+                k,
+                params,
+                &s.packed,
+                &p.cutoff,
+                lists,
+                &s.cache,
+                &mut p.acc[..n],
+                &mut s.bounds,
+            )
         });
         self.bounds = bounds;
     }
@@ -653,6 +676,8 @@ impl Solver {
             + self.search.walls.bytes()
             + self.search.wall_lists.bytes()
             + self.search.directed.bytes()
+            + self.scratch.cache.bytes()
+            + self.scratch.packed.bytes()
     }
 }
 

@@ -9,8 +9,8 @@ use super::kernel::{CubicSpline, Kernel, KernelKind, WendlandC2};
 use super::timestep::StepBounds;
 use super::{DensityMode, SphParams, eos};
 use crate::neighbors::NeighborLists;
-use crate::neighbors::lists::CHUNK_ROWS;
-use glam::Vec3A;
+use crate::neighbors::lists::{CHUNK_ROWS, par_rows};
+use glam::{Vec3A, Vec4};
 use rayon::prelude::*;
 
 /// A kernel evaluated for a pair, given both cut-off radii.
@@ -19,6 +19,11 @@ pub trait PairKernel: Copy + Send + Sync {
     fn w(&self, r: f32, ci: f32, cj: f32) -> f32;
     /// `dW_ij/dr`.
     fn dw(&self, r: f32, ci: f32, cj: f32) -> f32;
+    /// Both at once.
+    fn w_dw(&self, r: f32, ci: f32, cj: f32) -> (f32, f32);
+    /// Mean smoothing length of a pair, `h = (rcut_i + rcut_j)/4`; `cj` is only called
+    /// for per-particle radii, so the uniform kernel never loads the neighbour's cut-off.
+    fn h(&self, ci: f32, cj: impl FnOnce() -> f32) -> f32;
 }
 
 /// One global cut-off radius (rcut): one kernel evaluation per pair.
@@ -34,6 +39,14 @@ impl<K: Kernel> PairKernel for Uniform<K> {
     fn dw(&self, r: f32, _: f32, _: f32) -> f32 {
         self.0.dw_dr(r, self.1)
     }
+    #[inline]
+    fn w_dw(&self, r: f32, _: f32, _: f32) -> (f32, f32) {
+        self.0.w_and_dw(r, self.1)
+    }
+    #[inline]
+    fn h(&self, _: f32, _: impl FnOnce() -> f32) -> f32 {
+        0.5 * self.1
+    }
 }
 
 /// Per-particle cut-off radii (knn): the symmetrised kernel of eq. (1).
@@ -48,6 +61,16 @@ impl<K: Kernel> PairKernel for Symmetrised<K> {
     #[inline]
     fn dw(&self, r: f32, ci: f32, cj: f32) -> f32 {
         0.5 * (self.0.dw_dr(r, ci) + self.0.dw_dr(r, cj))
+    }
+    #[inline]
+    fn w_dw(&self, r: f32, ci: f32, cj: f32) -> (f32, f32) {
+        let (wi, di) = self.0.w_and_dw(r, ci);
+        let (wj, dj) = self.0.w_and_dw(r, cj);
+        (0.5 * (wi + wj), 0.5 * (di + dj))
+    }
+    #[inline]
+    fn h(&self, ci: f32, cj: impl FnOnce() -> f32) -> f32 {
+        0.25 * (ci + cj())
     }
 }
 
@@ -126,99 +149,205 @@ impl Partners<'_> {
     }
 }
 
-/// Kernel-summation density of the first `rho.len()` (fluid) rows.
+/// Per-pair values kept from the density pass for the force pass: the kernel gradient
+/// factor `g_ij = (dW_ij/dr)/r_ij`, so that `∇_i W_ij = x_ij·g_ij`, aligned with the entries
+/// of the fluid and wall lists. Positions do not change between the two passes, so the
+/// distance and the kernel are evaluated once per pair and step.
+#[derive(Clone, Debug, Default)]
+pub struct PairCache {
+    /// `g_ij` of the fluid partners.
+    pub fluid: Vec<f32>,
+    /// `g_ij` of the wall partners.
+    pub walls: Vec<f32>,
+}
+
+impl PairCache {
+    /// Size the cache for the current lists (buffers are kept).
+    pub fn fit(&mut self, lists: Partners<'_>) {
+        self.fluid.resize(lists.fluid.total(), 0.0);
+        self.walls.resize(lists.walls.total(), 0.0);
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        4 * (self.fluid.capacity() + self.walls.capacity())
+    }
+}
+
+/// The neighbour fields a pair loop reads, packed so that one pair costs two 16-byte loads:
+/// `xr[j] = (x_j, ρ_j)` and `vp[j] = (v_j, p_j/ρ_j²)`, indexed like the particles.
+#[derive(Clone, Debug, Default)]
+pub struct Packed {
+    /// Position and density.
+    pub xr: Vec<Vec4>,
+    /// Velocity and `p/ρ²`.
+    pub vp: Vec<Vec4>,
+}
+
+impl Packed {
+    /// Size for `n` particles (buffers are kept).
+    pub fn fit(&mut self, n: usize) {
+        self.xr.resize(n, Vec4::ZERO);
+        self.vp.resize(n, Vec4::ZERO);
+    }
+
+    /// Pack positions and densities of `range`.
+    pub fn pack_xr(&mut self, range: std::ops::Range<usize>, pos: &[Vec3A], rho: &[f32]) {
+        let s = range.start;
+        self.xr[range.clone()]
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(k, o)| *o = pos[s + k].extend(rho[s + k]));
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        16 * (self.xr.capacity() + self.vp.capacity())
+    }
+}
+
+#[inline]
+fn xyz(v: Vec4) -> Vec3A {
+    Vec3A::from_vec4(v)
+}
+
+/// Kernel-summation density of the fluid rows `0..rho.len()`; also fills `cache`.
+/// `xr` must hold the positions.
 #[allow(clippy::too_many_arguments)]
 pub fn summation_density<P: PairKernel>(
     k: P,
     kind: KernelKind,
     mass: f32,
-    pos: &[Vec3A],
+    xr: &[Vec4],
     cutoff: &[f32],
     lists: Partners<'_>,
+    cache: &mut PairCache,
     rho: &mut [f32],
 ) {
-    rho.par_iter_mut()
-        .enumerate()
-        .with_min_len(CHUNK_ROWS)
-        .for_each(|(i, out)| {
-            let (xi, ci) = (pos[i], cutoff[i]);
-            let mut sum = self_weight(kind, ci);
-            lists.each(i, |j, _| {
-                let r = (xi - pos[j]).length();
-                sum += k.w(r, ci, cutoff[j]);
-            });
-            *out = mass * sum;
-        });
+    cache.fit(lists);
+    let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
+        let (xi, ci) = (xyz(xr[i]), cutoff[i]);
+        let mut sum = self_weight(kind, ci);
+        for (list, g) in [(lists.fluid, gf), (lists.walls, gw)] {
+            for (&j, g) in list.row(i).iter().zip(g.iter_mut()) {
+                let j = j as usize;
+                let r = (xi - xyz(xr[j])).length();
+                let (w, dw) = k.w_dw(r, ci, cutoff[j]);
+                sum += w;
+                *g = if r > 0.0 { dw / r } else { 0.0 };
+            }
+        }
+        *out = mass * sum;
+    };
+    par_rows(
+        lists.fluid,
+        lists.walls,
+        &mut cache.fluid,
+        &mut cache.walls,
+        rho,
+        &row,
+    );
 }
 
-/// Pressures of the fluid from the equation of state.
-pub fn fluid_pressure(p: &SphParams, rho: &[f32], pressure: &mut [f32]) {
+/// Pressures of the fluid from the equation of state, and `vp` packed for the force pass.
+pub fn fluid_pressure(
+    p: &SphParams,
+    rho: &[f32],
+    vel: &[Vec3A],
+    pressure: &mut [f32],
+    vp: &mut [Vec4],
+) {
     let b = p.stiffness();
     let clamp = p.density == DensityMode::Summation;
     pressure
         .par_iter_mut()
-        .zip(rho.par_iter())
+        .zip(vp.par_iter_mut())
+        .enumerate()
         .with_min_len(4096)
-        .for_each(|(pr, &r)| {
-            let r = if clamp { r.max(p.rho0) } else { r };
-            *pr = eos::pressure(r, p.rho0, b);
+        .for_each(|(i, (pr, o))| {
+            let r = rho[i];
+            let re = if clamp { r.max(p.rho0) } else { r };
+            *pr = eos::pressure(re, p.rho0, b);
+            *o = vel[i].extend(*pr / (r * r));
         });
 }
 
 /// Continuity-equation density rate of the fluid rows `0..drho.len()`, with δ-SPH
 /// diffusion between fluid particles when `delta > 0`:
 /// `dρ_i/dt = Σ m_j v_ij·∇W_ij + δ h c Σ 2(ρ_j − ρ_i)(x_ji·∇W_ij)/r² · m_j/ρ_j`.
+/// Fills `cache` with the kernel gradient factors; `xr` must hold positions and densities.
 ///
 /// The solver evaluates it with the half-step velocities at the new positions and advances
 /// ρ with the positions (not with the velocities), which keeps the ρ–v acoustic coupling
 /// symplectic; kicking ρ together with v would integrate it by forward Euler and let
 /// surface particles blow up within a few hundred steps.
+#[allow(clippy::too_many_arguments)]
 pub fn density_rate<P: PairKernel>(
     k: P,
     p: &SphParams,
-    f: Fields<'_>,
+    xr: &[Vec4],
+    vel: &[Vec3A],
+    cutoff: &[f32],
     lists: Partners<'_>,
+    cache: &mut PairCache,
     drho: &mut [f32],
 ) {
+    cache.fit(lists);
     let m = p.mass;
     let c0 = p.speed_of_sound;
     let delta = p.delta;
-    drho.par_iter_mut()
-        .enumerate()
-        .with_min_len(CHUNK_ROWS)
-        .for_each(|(i, out)| {
-            let (xi, vi, rhoi, ci) = (f.pos[i], f.vel[i], f.rho[i], f.cutoff[i]);
-            let mut d = 0.0_f32;
-            lists.each(i, |j, wall| {
-                let rij = xi - f.pos[j];
+    let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
+        let (a, vi, ci) = (xr[i], vel[i], cutoff[i]);
+        let (xi, rhoi) = (xyz(a), a.w);
+        let mut d = 0.0_f32;
+        for (wall, list, g) in [(false, lists.fluid, gf), (true, lists.walls, gw)] {
+            for (&j, g) in list.row(i).iter().zip(g.iter_mut()) {
+                let j = j as usize;
+                let b = xr[j];
+                let rij = xi - xyz(b);
                 let r2 = rij.length_squared();
                 if r2 <= 0.0 {
-                    return;
+                    *g = 0.0; // coincident points: no well-defined gradient
+                    continue;
                 }
-                let cj = f.cutoff[j];
                 let r = r2.sqrt();
-                let dw = k.dw(r, ci, cj);
-                // v_ij·∇W_ij with ∇W_ij = rij·dw/r.
-                d += m * (vi - f.vel[j]).dot(rij) * (dw / r);
+                let gij = k.dw(r, ci, cutoff[j]) / r;
+                *g = gij;
+                // v_ij·∇W_ij with ∇W_ij = rij·g.
+                d += m * (vi - vel[j]).dot(rij) * gij;
                 // δ-SPH diffusion between fluid particles only (walls carry no meaningful
-                // density gradient). x_ji·∇W_ij = −r·dw.
+                // density gradient). x_ji·∇W_ij = −r²·g.
                 if delta > 0.0 && !wall {
-                    let h = 0.25 * (ci + cj);
-                    d += delta * h * c0 * 2.0 * (f.rho[j] - rhoi) * (-dw / r) * (m / f.rho[j]);
+                    let h = k.h(ci, || cutoff[j]);
+                    d += delta * h * c0 * 2.0 * (b.w - rhoi) * (-gij) * (m / b.w);
                 }
-            });
-            *out = d;
-        });
+            }
+        }
+        *out = d;
+    };
+    par_rows(
+        lists.fluid,
+        lists.walls,
+        &mut cache.fluid,
+        &mut cache.walls,
+        drho,
+        &row,
+    );
 }
 
 /// Accelerations of the fluid rows `0..acc.len()`: symmetric pressure gradient, Monaghan
-/// artificial viscosity, laminar viscosity and gravity. Returns the bounds that set the
-/// next time step. `bounds` is per-chunk scratch kept by the caller.
+/// artificial viscosity, laminar viscosity and gravity, from the packed fields and the
+/// kernel gradients of `cache`. Returns the bounds that set the next time step. `bounds`
+/// is per-chunk scratch kept by the caller.
+#[allow(clippy::too_many_arguments)]
 pub fn fluid_forces<P: PairKernel>(
     k: P,
     p: &SphParams,
-    f: Fields<'_>,
+    packed: &Packed,
+    cutoff: &[f32],
     lists: Partners<'_>,
+    cache: &PairCache,
     acc: &mut [Vec3A],
     bounds: &mut Vec<StepBounds>,
 ) -> StepBounds {
@@ -231,44 +360,50 @@ pub fn fluid_forces<P: PairKernel>(
     let alpha = p.alpha;
     let nu = p.viscosity;
     let g = p.gravity;
+    let (xr, vp) = (&packed.xr, &packed.vp);
     acc.par_chunks_mut(CHUNK_ROWS)
         .zip(bounds.par_iter_mut())
         .enumerate()
         .for_each(|(chunk, (acc, bound))| {
             for (k_local, a_out) in acc.iter_mut().enumerate() {
                 let i = chunk * CHUNK_ROWS + k_local;
-                let (xi, vi, rhoi, pi, ci) =
-                    (f.pos[i], f.vel[i], f.rho[i], f.pressure[i], f.cutoff[i]);
-                let pi_term = pi / (rhoi * rhoi);
+                let (xa, va, ci) = (xr[i], vp[i], cutoff[i]);
+                let (xi, rhoi, vi, pi_term) = (xyz(xa), xa.w, xyz(va), va.w);
                 let mut a = Vec3A::ZERO;
-                lists.each(i, |j, _| {
-                    let rij = xi - f.pos[j];
-                    let r2 = rij.length_squared();
-                    if r2 <= 0.0 {
-                        return; // coincident points exert no well-defined force
+                for (list, gs) in [
+                    (lists.fluid, &cache.fluid[..]),
+                    (lists.walls, &cache.walls[..]),
+                ] {
+                    let start = list.offsets()[i] as usize;
+                    let row = list.row(i);
+                    for (&j, &gij) in row.iter().zip(&gs[start..start + row.len()]) {
+                        let j = j as usize;
+                        let (xb, vb) = (xr[j], vp[j]);
+                        let rij = xi - xyz(xb);
+                        let r2 = rij.length_squared();
+                        let grad = rij * gij; // zero for coincident points
+                        let rhoj = xb.w;
+                        let vij = vi - xyz(vb);
+                        let vr = vij.dot(rij);
+                        let h = k.h(ci, || cutoff[j]);
+                        let eps = 0.01 * h * h;
+                        // Symmetric pressure gradient (conserves momentum pairwise).
+                        let mut coef = pi_term + vb.w;
+                        // Monaghan artificial viscosity, acting only on approaching pairs
+                        // (min instead of a branch: the sign of vr is unpredictable).
+                        if alpha > 0.0 {
+                            let mu = h * vr.min(0.0) / (r2 + eps);
+                            coef += -alpha * c0 * mu / (0.5 * (rhoi + rhoj));
+                        }
+                        a -= grad * (m * coef);
+                        // Laminar viscosity (Morris et al. 1997).
+                        if nu > 0.0 {
+                            let s =
+                                m * nu * (rhoi + rhoj) / (rhoi * rhoj) * rij.dot(grad) / (r2 + eps);
+                            a += vij * s;
+                        }
                     }
-                    let cj = f.cutoff[j];
-                    let r = r2.sqrt();
-                    let grad = rij * (k.dw(r, ci, cj) / r);
-                    let (rhoj, pj) = (f.rho[j], f.pressure[j]);
-                    let vij = vi - f.vel[j];
-                    let vr = vij.dot(rij);
-                    let h = 0.25 * (ci + cj); // mean smoothing length, h = rcut/2
-                    let eps = 0.01 * h * h;
-                    // Symmetric pressure gradient (conserves momentum pairwise).
-                    let mut coef = pi_term + pj / (rhoj * rhoj);
-                    // Monaghan artificial viscosity, acting only on approaching pairs.
-                    if alpha > 0.0 && vr < 0.0 {
-                        let mu = h * vr / (r2 + eps);
-                        coef += -alpha * c0 * mu / (0.5 * (rhoi + rhoj));
-                    }
-                    a -= grad * (m * coef);
-                    // Laminar viscosity (Morris et al. 1997).
-                    if nu > 0.0 {
-                        let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * rij.dot(grad) / (r2 + eps);
-                        a += vij * s;
-                    }
-                });
+                }
                 a += g;
                 *a_out = a;
                 bound.max_accel = bound.max_accel.max(a.length());
