@@ -165,6 +165,11 @@ pub struct RunResult {
     pub err_shifted: [(f64, f64); 2],
     /// Kinetic energy series (t, KE).
     pub ke: Vec<(f64, f64)>,
+    /// `None` when the run completed; else the blow-up that stopped it (the errors are
+    /// then over the reference points before it, counted in `compared`).
+    pub stopped: Option<String>,
+    /// Reference points compared (Z, H) and available (Z, H).
+    pub compared: [(usize, usize); 2],
 }
 
 /// Run the matrix and write `accuracy.{csv,md}`, `pareto.png`, `fronts.png`, `energy.png`.
@@ -199,9 +204,15 @@ pub fn run(
             let t0 = Instant::now();
             let o = driver::run(&mut solver, &ctl, &mut series, &mut []);
             let wall = t0.elapsed().as_secs_f64();
-            if let Some(b) = o.blew_up {
-                return Err(format!("resolution {res}, {}: {b}", v.label));
-            }
+            // A blow-up is a result, not an error: it is reported in the table, and the
+            // errors are taken over the reference points the run reached.
+            let stopped = o.blew_up.map(|b| {
+                eprintln!("bench accuracy: a/{res} {}: {b}", v.label);
+                format!(
+                    "blew up at t = {:.3} s: {} = {:.3} (limit {})",
+                    b.time, b.quantity, b.value, b.limit
+                )
+            });
             let c = curves(&s, &series)?;
             let ez = errors(&c.big_t, &c.z, &refs.front, 0.0);
             let eh = errors(&c.tau, &c.h, &refs.height, 0.0);
@@ -228,6 +239,8 @@ pub fn run(
                 err: [(ez.0, ez.1), (eh.0, eh.1)],
                 shift,
                 err_shifted: [(ezs.0, ezs.1), (ehs.0, ehs.1)],
+                stopped,
+                compared: [(ez.2, refs.front.len()), (eh.2, refs.height.len())],
                 ke: series
                     .time
                     .iter()
@@ -250,6 +263,8 @@ pub fn run(
         "shift_T",
         "Z_rms_shifted",
         "H_rms_shifted",
+        "points compared (Z, H)",
+        "ended",
     ]);
     for r in &results {
         t.row(vec![
@@ -265,6 +280,11 @@ pub fn run(
             format!("{:+.2}", r.shift),
             format!("{:.3}", r.err_shifted[0].0),
             format!("{:.3}", r.err_shifted[1].0),
+            format!(
+                "{}/{}, {}/{}",
+                r.compared[0].0, r.compared[0].1, r.compared[1].0, r.compared[1].1
+            ),
+            r.stopped.clone().unwrap_or_else(|| "completed".into()),
         ]);
     }
     t.write(out, "accuracy").map_err(|e| e.to_string())?;

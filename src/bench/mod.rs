@@ -4,6 +4,7 @@
 
 pub mod accuracy;
 pub mod calibrate;
+pub mod scaling;
 pub mod skip;
 pub mod stress;
 pub mod timing;

@@ -17,6 +17,42 @@ pub enum BenchCommand {
     Accuracy(AccuracyArgs),
     /// What the skipped work saves: one scene with every skip on and with every skip off.
     Skip(SkipArgs),
+    /// Throughput against problem size and threads: particle-steps per second, phase
+    /// shares, memory per particle.
+    Scaling(ScalingArgs),
+}
+
+/// Arguments of `sphlab bench scaling`.
+#[derive(Args, Debug)]
+pub struct ScalingArgs {
+    /// Scenario and shared options.
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// Fluid particle counts to reach by scaling the spacing.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "10000,30000,100000,300000,1000000"
+    )]
+    pub fluid: Vec<usize>,
+    /// Paper variants to time (A = rcut, B = knn L = rN, C = knn L = 1.26 rN).
+    #[arg(long, value_delimiter = ',', default_value = "A,B")]
+    pub variants: Vec<String>,
+    /// Thread counts.
+    #[arg(long = "thread-counts", value_delimiter = ',', default_value = "1,2")]
+    pub thread_counts: Vec<usize>,
+    /// N (rcut matched by eq. 2).
+    #[arg(long, default_value_t = 35)]
+    pub n: usize,
+    /// Untimed steps.
+    #[arg(long, default_value_t = 5)]
+    pub warmup: u64,
+    /// Timed steps.
+    #[arg(long, default_value_t = 20)]
+    pub steps: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out/bench-scaling")]
+    pub out: PathBuf,
 }
 
 /// Arguments of `sphlab bench skip`.
@@ -181,6 +217,7 @@ pub fn bench(cmd: BenchCommand) -> i32 {
             }
         }
         BenchCommand::Skip(a) => skip(a),
+        BenchCommand::Scaling(a) => scaling(a),
         BenchCommand::Accuracy(a) => {
             let s = match load(&a.solver) {
                 Ok(s) => s,
@@ -371,6 +408,56 @@ fn skip(a: SkipArgs) -> i32 {
         ))))
     };
     match pool.install(|| bench::skip::run(&s, a.end, a.bin, threads, &a.out, observer)) {
+        Ok(md) => {
+            println!("{md}");
+            eprintln!("written to {}", a.out.display());
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
+
+/// `sphlab bench scaling`.
+fn scaling(a: ScalingArgs) -> i32 {
+    let s = match load(&a.solver) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    let mut variants = Vec::new();
+    for name in &a.variants {
+        match bench::PAPER_VARIANTS
+            .iter()
+            .find(|v| v.label.eq_ignore_ascii_case(name))
+        {
+            Some(v) => variants.push(*v),
+            None => {
+                return bad_input(format!(
+                    "--variants: unknown variant `{name}`; use A, B or C"
+                ));
+            }
+        }
+    }
+    if a.fluid.is_empty() || a.fluid.iter().any(|&n| n < 100) {
+        return bad_input("--fluid: give fluid particle counts of at least 100, e.g. 10000,100000");
+    }
+    if a.thread_counts.is_empty() || a.thread_counts.iter().any(|&t| t == 0) {
+        return bad_input("--thread-counts: give thread counts ≥ 1, e.g. 1,2");
+    }
+    if a.n < 2 || a.steps == 0 {
+        return bad_input("--n must be ≥ 2 and --steps ≥ 1");
+    }
+    let plan = bench::scaling::ScalingPlan {
+        fluid: a.fluid.clone(),
+        variants,
+        threads: a.thread_counts.clone(),
+        n: a.n,
+        warmup: a.warmup,
+        steps: a.steps,
+    };
+    match bench::scaling::run(&s, &plan, &a.out) {
         Ok(md) => {
             println!("{md}");
             eprintln!("written to {}", a.out.display());

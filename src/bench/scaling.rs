@@ -1,0 +1,233 @@
+//! `sphlab bench scaling`: throughput of the whole step against problem size and thread
+//! count — fluid particle-steps per second, the share of each phase, and memory per
+//! particle (the solver's arrays, and the process's peak resident set).
+
+use super::{Variant, configure, machine, time_steps};
+use crate::report::plot::{self, Line, Scale};
+use crate::report::table::Table;
+use crate::scenario::Scenario;
+use crate::solver::{PHASE_NAMES, Solver};
+use std::path::Path;
+
+/// What to measure.
+#[derive(Clone, Debug)]
+pub struct ScalingPlan {
+    /// Target fluid particle counts (the spacing is scaled to reach them).
+    pub fluid: Vec<usize>,
+    /// Methods.
+    pub variants: Vec<Variant>,
+    /// Thread counts.
+    pub threads: Vec<usize>,
+    /// N (rcut matched by eq. 2).
+    pub n: usize,
+    /// Untimed steps.
+    pub warmup: u64,
+    /// Timed steps.
+    pub steps: u64,
+}
+
+/// One measured configuration.
+#[derive(Clone, Debug)]
+pub struct Point {
+    /// Variant label.
+    pub label: &'static str,
+    /// Threads.
+    pub threads: usize,
+    /// Fluid particles.
+    pub fluid: usize,
+    /// Wall particles.
+    pub walls: usize,
+    /// Per-step phase times (s).
+    pub phases: [f64; 5],
+    /// Bytes held by the solver's arrays.
+    pub solver_bytes: usize,
+    /// Peak resident set of the process during this configuration, above the baseline (bytes).
+    pub peak_rss: Option<usize>,
+}
+
+impl Point {
+    /// Seconds per step.
+    pub fn step(&self) -> f64 {
+        self.phases.iter().sum()
+    }
+    /// Fluid particle-steps per second.
+    pub fn throughput(&self) -> f64 {
+        self.fluid as f64 / self.step()
+    }
+}
+
+/// Read a `/proc/self/status` field in kB.
+fn status_kb(key: &str) -> Option<usize> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with(key))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Reset the peak-RSS counter (Linux `clear_refs` 5); false where unsupported.
+fn reset_peak() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// The scenario at the spacing that gives about `fluid` fluid particles.
+pub fn at_fluid_count(base: &Scenario, base_fluid: usize, fluid: usize) -> Scenario {
+    let mut s = base.clone();
+    s.spacing = base.spacing * (base_fluid as f32 / fluid as f32).cbrt();
+    s
+}
+
+/// Run the plan; write `scaling.{csv,md}`, `scaling.png` and `threads.md`.
+pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let base_fluid = Solver::from_scenario(base).particles.n_fluid;
+    let mut points = Vec::new();
+    for &target in &plan.fluid {
+        let s0 = at_fluid_count(base, base_fluid, target);
+        for v in &plan.variants {
+            let rcut = super::Matching::Theory.rcut_for(&s0, plan.n);
+            let s = configure(&s0, v, plan.n, rcut);
+            for &t in &plan.threads {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build()
+                    .map_err(|e| e.to_string())?;
+                let base_rss = status_kb("VmRSS:");
+                let peak_ok = reset_peak();
+                let p = pool.install(|| -> Result<Point, String> {
+                    let mut solver = Solver::from_scenario(&s);
+                    let phases = time_steps(&mut solver, plan.warmup, plan.steps)?.0;
+                    Ok(Point {
+                        label: v.label,
+                        threads: t,
+                        fluid: solver.particles.n_fluid,
+                        walls: solver.particles.n_wall,
+                        phases,
+                        solver_bytes: solver.memory_bytes(),
+                        peak_rss: None,
+                    })
+                })?;
+                let peak = match (peak_ok, base_rss, status_kb("VmHWM:")) {
+                    (true, Some(b), Some(h)) => Some(1024 * h.saturating_sub(b)),
+                    _ => None,
+                };
+                let p = Point {
+                    peak_rss: peak,
+                    ..p
+                };
+                eprintln!(
+                    "bench scaling: {} fluid + {} walls, {}, {t} thread(s): {:.2} ms/step, {:.2} M fluid particle-steps/s",
+                    p.fluid,
+                    p.walls,
+                    v.label,
+                    1e3 * p.step(),
+                    1e-6 * p.throughput()
+                );
+                points.push(p);
+            }
+        }
+    }
+    report(base, plan, &points, out)
+}
+
+fn report(
+    base: &Scenario,
+    plan: &ScalingPlan,
+    pts: &[Point],
+    out: &Path,
+) -> Result<String, String> {
+    let io = |e: std::io::Error| format!("cannot write to {}: {e}", out.display());
+    let mut header = vec![
+        "fluid",
+        "walls",
+        "method",
+        "threads",
+        "ms/step",
+        "M fluid particle-steps/s",
+        "µs per particle-step",
+    ];
+    let shares: Vec<String> = PHASE_NAMES.iter().map(|p| format!("{p} %")).collect();
+    header.extend(shares.iter().map(|s| s.as_str()));
+    header.extend(["solver B/particle", "peak RSS B/particle"]);
+    let mut tab = Table::new(&header);
+    for p in pts {
+        let total = p.step();
+        let n_all = (p.fluid + p.walls).max(1);
+        let mut row = vec![
+            p.fluid.to_string(),
+            p.walls.to_string(),
+            p.label.to_string(),
+            p.threads.to_string(),
+            format!("{:.2}", 1e3 * total),
+            format!("{:.2}", 1e-6 * p.throughput()),
+            format!("{:.3}", 1e6 * total / p.fluid.max(1) as f64),
+        ];
+        row.extend(p.phases.iter().map(|x| format!("{:.0}", 100.0 * x / total)));
+        row.push(format!("{:.0}", p.solver_bytes as f64 / n_all as f64));
+        row.push(match p.peak_rss {
+            Some(b) => format!("{:.0}", b as f64 / n_all as f64),
+            None => "n/a".into(),
+        });
+        tab.row(row);
+    }
+    tab.write(out, "scaling").map_err(io)?;
+    // Thread speed-up, where both 1 and the largest thread count were measured.
+    let tmax = plan.threads.iter().copied().max().unwrap_or(1);
+    let mut sp = Table::new(&[
+        "fluid",
+        "method",
+        "1 thread ms/step",
+        &format!("{tmax} threads ms/step"),
+        "speed-up",
+    ]);
+    for p1 in pts.iter().filter(|p| p.threads == 1) {
+        if let Some(pn) = pts
+            .iter()
+            .find(|p| p.threads == tmax && p.label == p1.label && p.fluid == p1.fluid && tmax > 1)
+        {
+            sp.row(vec![
+                p1.fluid.to_string(),
+                p1.label.to_string(),
+                format!("{:.2}", 1e3 * p1.step()),
+                format!("{:.2}", 1e3 * pn.step()),
+                format!("{:.2}", p1.step() / pn.step()),
+            ]);
+        }
+    }
+    sp.write(out, "threads").map_err(io)?;
+    let mut lines = Vec::new();
+    for v in &plan.variants {
+        for &t in &plan.threads {
+            let points: Vec<(f64, f64)> = pts
+                .iter()
+                .filter(|p| p.label == v.label && p.threads == t)
+                .map(|p| (p.fluid as f64, 1e6 * p.step() / p.fluid as f64))
+                .collect();
+            lines.push(Line {
+                label: format!("{}, {t} thread(s)", v.label),
+                points,
+                markers: true,
+            });
+        }
+    }
+    plot::lines(
+        &out.join("scaling.png"),
+        &format!("{}: time per fluid particle-step", base.name),
+        "fluid particles",
+        "µs per particle-step",
+        &lines,
+        Scale::LogLog,
+    )?;
+    let md = format!(
+        "# bench scaling: {}\n\nMachine: {}; N = {}; {} warm-up + {} timed steps per point; \
+         phase shares in % of the step; memory per particle counts fluid and walls.\n\n{}\n\n\
+         ## Threads\n\n{}\n",
+        base.name,
+        machine(),
+        plan.n,
+        plan.warmup,
+        plan.steps,
+        tab.markdown(),
+        sp.markdown()
+    );
+    std::fs::write(out.join("scaling.md"), &md).map_err(io)?;
+    Ok(md)
+}
