@@ -443,7 +443,7 @@ fn scaling(a: ScalingArgs) -> i32 {
     if a.fluid.is_empty() || a.fluid.iter().any(|&n| n < 100) {
         return bad_input("--fluid: give fluid particle counts of at least 100, e.g. 10000,100000");
     }
-    if a.thread_counts.is_empty() || a.thread_counts.iter().any(|&t| t == 0) {
+    if a.thread_counts.is_empty() || a.thread_counts.contains(&0) {
         return bad_input("--thread-counts: give thread counts ≥ 1, e.g. 1,2");
     }
     if a.n < 2 || a.steps == 0 {
