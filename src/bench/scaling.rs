@@ -1,6 +1,8 @@
 //! `sphlab bench scaling`: throughput of the whole step against problem size and thread
 //! count — fluid particle-steps per second, the share of each phase, and memory per
-//! particle (the solver's arrays, and the process's peak resident set).
+//! particle (the solver's arrays; the process's peak resident set of one run is in
+//! `sphlab run --summary`, as `peak_rss_bytes`, since within one process freed memory is
+//! reused and a per-configuration peak cannot be told apart).
 
 use super::{Variant, configure, machine, time_steps};
 use crate::report::plot::{self, Line, Scale};
@@ -22,8 +24,11 @@ pub struct ScalingPlan {
     pub n: usize,
     /// Untimed steps.
     pub warmup: u64,
-    /// Timed steps.
+    /// Timed steps (at least).
     pub steps: u64,
+    /// Time at least this long (s): small problems take more steps, so that short steps
+    /// are not lost in the machine's noise.
+    pub min_time: f64,
 }
 
 /// One measured configuration.
@@ -41,8 +46,6 @@ pub struct Point {
     pub phases: [f64; 5],
     /// Bytes held by the solver's arrays.
     pub solver_bytes: usize,
-    /// Peak resident set of the process during this configuration, above the baseline (bytes).
-    pub peak_rss: Option<usize>,
 }
 
 impl Point {
@@ -63,9 +66,9 @@ fn status_kb(key: &str) -> Option<usize> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-/// Reset the peak-RSS counter (Linux `clear_refs` 5); false where unsupported.
-fn reset_peak() -> bool {
-    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+/// Peak resident set of this process so far (Linux `VmHWM`), in bytes.
+pub fn peak_rss_bytes() -> Option<usize> {
+    status_kb("VmHWM:").map(|k| 1024 * k)
 }
 
 /// The scenario at the spacing that gives about `fluid` fluid particles.
@@ -90,11 +93,13 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     .num_threads(t)
                     .build()
                     .map_err(|e| e.to_string())?;
-                let base_rss = status_kb("VmRSS:");
-                let peak_ok = reset_peak();
                 let p = pool.install(|| -> Result<Point, String> {
                     let mut solver = Solver::from_scenario(&s);
-                    let phases = time_steps(&mut solver, plan.warmup, plan.steps)?.0;
+                    // A first sample sets how many steps fill `min_time`.
+                    let probe = time_steps(&mut solver, plan.warmup, plan.steps.min(5))?;
+                    let per = probe.total().max(1e-9);
+                    let steps = plan.steps.max((plan.min_time / per).ceil() as u64);
+                    let phases = time_steps(&mut solver, 0, steps)?.0;
                     Ok(Point {
                         label: v.label,
                         threads: t,
@@ -102,17 +107,8 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                         walls: solver.particles.n_wall,
                         phases,
                         solver_bytes: solver.memory_bytes(),
-                        peak_rss: None,
                     })
                 })?;
-                let peak = match (peak_ok, base_rss, status_kb("VmHWM:")) {
-                    (true, Some(b), Some(h)) => Some(1024 * h.saturating_sub(b)),
-                    _ => None,
-                };
-                let p = Point {
-                    peak_rss: peak,
-                    ..p
-                };
                 eprintln!(
                     "bench scaling: {} fluid + {} walls, {}, {t} thread(s): {:.2} ms/step, {:.2} M fluid particle-steps/s",
                     p.fluid,
@@ -146,7 +142,7 @@ fn report(
     ];
     let shares: Vec<String> = PHASE_NAMES.iter().map(|p| format!("{p} %")).collect();
     header.extend(shares.iter().map(|s| s.as_str()));
-    header.extend(["solver B/particle", "peak RSS B/particle"]);
+    header.push("solver B/particle");
     let mut tab = Table::new(&header);
     for p in pts {
         let total = p.step();
@@ -162,10 +158,6 @@ fn report(
         ];
         row.extend(p.phases.iter().map(|x| format!("{:.0}", 100.0 * x / total)));
         row.push(format!("{:.0}", p.solver_bytes as f64 / n_all as f64));
-        row.push(match p.peak_rss {
-            Some(b) => format!("{:.0}", b as f64 / n_all as f64),
-            None => "n/a".into(),
-        });
         tab.row(row);
     }
     tab.write(out, "scaling").map_err(io)?;
@@ -217,14 +209,16 @@ fn report(
         Scale::LogLog,
     )?;
     let md = format!(
-        "# bench scaling: {}\n\nMachine: {}; N = {}; {} warm-up + {} timed steps per point; \
-         phase shares in % of the step; memory per particle counts fluid and walls.\n\n{}\n\n\
+        "# bench scaling: {}\n\nMachine: {}; N = {}; {} warm-up + at least {} timed steps and \
+         at least {:.0} s of stepping per point; phase shares in % of the step; solver bytes \
+         per particle: the arrays the solver holds, over fluid and wall particles.\n\n{}\n\n\
          ## Threads\n\n{}\n",
         base.name,
         machine(),
         plan.n,
         plan.warmup,
         plan.steps,
+        plan.min_time,
         tab.markdown(),
         sp.markdown()
     );

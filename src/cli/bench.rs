@@ -47,9 +47,12 @@ pub struct ScalingArgs {
     /// Untimed steps.
     #[arg(long, default_value_t = 5)]
     pub warmup: u64,
-    /// Timed steps.
+    /// Timed steps (at least).
     #[arg(long, default_value_t = 20)]
     pub steps: u64,
+    /// Time each point for at least this long (s), taking more steps for small problems.
+    #[arg(long, default_value_t = 3.0)]
+    pub min_time: f64,
     /// Output folder.
     #[arg(long, default_value = "out/bench-scaling")]
     pub out: PathBuf,
@@ -446,8 +449,8 @@ fn scaling(a: ScalingArgs) -> i32 {
     if a.thread_counts.is_empty() || a.thread_counts.contains(&0) {
         return bad_input("--thread-counts: give thread counts ≥ 1, e.g. 1,2");
     }
-    if a.n < 2 || a.steps == 0 {
-        return bad_input("--n must be ≥ 2 and --steps ≥ 1");
+    if a.n < 2 || a.steps == 0 || !(a.min_time.is_finite() && a.min_time >= 0.0) {
+        return bad_input("--n must be ≥ 2, --steps ≥ 1 and --min-time ≥ 0 s");
     }
     let plan = bench::scaling::ScalingPlan {
         fluid: a.fluid.clone(),
@@ -456,6 +459,7 @@ fn scaling(a: ScalingArgs) -> i32 {
         n: a.n,
         warmup: a.warmup,
         steps: a.steps,
+        min_time: a.min_time,
     };
     match bench::scaling::run(&s, &plan, &a.out) {
         Ok(md) => {

@@ -58,6 +58,7 @@ pub fn summary(
         "phases": phases,
         "phases_per_step_ms": PHASE_NAMES.iter().enumerate().map(|(k, n)| (n.to_string(), json!(1e3 * solver.totals.0[k] / steps))).collect::<Map<_, _>>(),
         "memory_bytes": solver.memory_bytes(),
+        "peak_rss_bytes": crate::bench::scaling::peak_rss_bytes(),
         "outcome": {
             "completed": outcome.completed,
             "interrupted": outcome.interrupted,

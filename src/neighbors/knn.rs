@@ -120,7 +120,14 @@ pub fn select_nearest(
                     *s = j;
                 }
                 *len = take as u32;
-                let rc = rc2.sqrt().max(floor);
+                let mut rc = rc2.sqrt().max(floor);
+                if cand.len() < m && !grid.block_covers_grid(c, ring) {
+                    // Fewer than N in the block: the N-th neighbour lies beyond it, so the
+                    // cut-off is at least the block's radius. Without this floor an isolated
+                    // pair of droplets would take its own separation as cut-off, and the
+                    // shrinking h would collapse the time step (seen in the side gap's jet).
+                    rc = rc.max(grid.guaranteed_radius(x, c, ring));
+                }
                 cut[k] = rc;
                 rep.max_cutoff_bits = rep.max_cutoff_bits.max(rc.to_bits());
             }
