@@ -288,27 +288,16 @@ pub fn run(
         ]);
     }
     t.write(out, "accuracy").map_err(|e| e.to_string())?;
-    // Pareto: wall time against front error, one line per variant.
-    let pareto: Vec<Line> = PAPER_VARIANTS
+    let pts: Vec<ParetoPoint> = results
         .iter()
-        .map(|v| Line {
-            label: v.describe(),
-            points: results
-                .iter()
-                .filter(|r| r.variant == *v)
-                .map(|r| (r.wall, r.err[0].0))
-                .collect(),
-            markers: true,
+        .map(|r| ParetoPoint {
+            variant: r.variant.label.to_string(),
+            wall: r.wall,
+            err: r.err[0].0,
+            err_shifted: r.err_shifted[0].0,
         })
         .collect();
-    plot::lines(
-        &out.join("pareto.png"),
-        "dam break: wall time against surge-front error (Martin & Moyce 1952)",
-        "wall time (s)",
-        "RMS error of Z = x/a",
-        &pareto,
-        Scale::LogLog,
-    )?;
+    pareto_plot(&pts, &out.join("pareto.png"))?;
     front_lines.push(Line {
         label: "Martin & Moyce (1952)".into(),
         points: refs.front.clone(),
@@ -366,4 +355,90 @@ pub fn run(
     }
     std::fs::write(out.join("accuracy.md"), &md).map_err(|e| e.to_string())?;
     Ok(md)
+}
+
+/// One run on the Pareto plot.
+#[derive(Clone, Debug)]
+pub struct ParetoPoint {
+    /// Variant label (A, B, C).
+    pub variant: String,
+    /// Wall time (s).
+    pub wall: f64,
+    /// RMS error of Z without a time shift.
+    pub err: f64,
+    /// RMS error of Z with the fitted shift.
+    pub err_shifted: f64,
+}
+
+/// Wall time against the front error, with and without the fitted time shift, one series
+/// per variant (log-log).
+pub fn pareto_plot(pts: &[ParetoPoint], path: &Path) -> Result<(), String> {
+    let mut lines = Vec::new();
+    for v in &PAPER_VARIANTS {
+        for (shifted, tag) in [(false, "no shift"), (true, "fitted shift")] {
+            lines.push(Line {
+                label: format!("{}, {tag}", v.describe()),
+                points: pts
+                    .iter()
+                    .filter(|p| p.variant == v.label)
+                    .map(|p| (p.wall, if shifted { p.err_shifted } else { p.err }))
+                    .collect(),
+                markers: true,
+            });
+        }
+    }
+    plot::lines(
+        path,
+        "dam break: wall time against surge-front error (Martin & Moyce 1952)",
+        "wall time (s)",
+        "RMS error of Z = x/a",
+        &lines,
+        Scale::LogLog,
+    )
+}
+
+/// Redraw `pareto.png` from the `accuracy.csv` of an earlier run in `dir`.
+pub fn replot(dir: &Path) -> Result<(), String> {
+    let path = dir.join("accuracy.csv");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        format!(
+            "cannot read {}: {e}; run `sphlab bench accuracy` first",
+            path.display()
+        )
+    })?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| format!("{}: no column `{name}`", path.display()))
+    };
+    let (cv, cw, ce, cs) = (
+        col("variant")?,
+        col("wall_s")?,
+        col("Z_rms")?,
+        col("Z_rms_shifted")?,
+    );
+    let mut pts = Vec::new();
+    for (k, l) in lines.enumerate() {
+        // The columns used come before any quoted cell, so a plain split finds them.
+        let f: Vec<&str> = l.split(',').collect();
+        let num = |c: usize| -> Result<f64, String> {
+            f.get(c).and_then(|s| s.trim().parse().ok()).ok_or_else(|| {
+                format!(
+                    "{}: line {}: column {c} is not a number",
+                    path.display(),
+                    k + 2
+                )
+            })
+        };
+        pts.push(ParetoPoint {
+            variant: f.get(cv).unwrap_or(&"").to_string(),
+            wall: num(cw)?,
+            err: num(ce)?,
+            err_shifted: num(cs)?,
+        });
+    }
+    pareto_plot(&pts, &dir.join("pareto.png"))
 }

@@ -141,6 +141,9 @@ pub struct AccuracyArgs {
     /// Output folder.
     #[arg(long, default_value = "out/bench-accuracy")]
     pub out: PathBuf,
+    /// Only redraw OUT/pareto.png from OUT/accuracy.csv of an earlier run.
+    #[arg(long)]
+    pub replot: bool,
 }
 
 /// Arguments of `sphlab calibrate`.
@@ -221,6 +224,13 @@ pub fn bench(cmd: BenchCommand) -> i32 {
         }
         BenchCommand::Skip(a) => skip(a),
         BenchCommand::Scaling(a) => scaling(a),
+        BenchCommand::Accuracy(a) if a.replot => match bench::accuracy::replot(&a.out) {
+            Ok(()) => {
+                eprintln!("redrawn {}", a.out.join("pareto.png").display());
+                0
+            }
+            Err(e) => bad_input(e),
+        },
         BenchCommand::Accuracy(a) => {
             let s = match load(&a.solver) {
                 Ok(s) => s,

@@ -97,6 +97,10 @@ pub fn lines(
                 .configure_mesh()
                 .x_desc(xlabel)
                 .y_desc(ylabel)
+                .x_labels(8)
+                .y_labels(10)
+                .x_label_formatter(&|v| short(*v))
+                .y_label_formatter(&|v| short(*v))
                 .label_style(("sans-serif", 16))
                 .draw()
                 .map_err(|e| e.to_string())?;
@@ -213,4 +217,13 @@ pub fn grouped_bars(
         .map_err(|e| e.to_string())?;
     root.present()
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// A tick label with three significant digits.
+fn short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (2 - v.abs().log10().floor() as i32).max(0) as usize;
+    format!("{v:.digits$}")
 }

@@ -45,11 +45,19 @@ impl Table {
         s
     }
 
-    /// As CSV.
+    /// As CSV (RFC 4180: cells with commas, quotes or newlines are quoted).
     pub fn csv(&self) -> String {
-        let mut s = self.header.join(",") + "\n";
+        fn cell(c: &str) -> String {
+            if c.contains([',', '"', '\n']) {
+                format!("\"{}\"", c.replace('"', "\"\""))
+            } else {
+                c.to_string()
+            }
+        }
+        let line = |r: &[String]| r.iter().map(|c| cell(c)).collect::<Vec<_>>().join(",");
+        let mut s = line(&self.header) + "\n";
         for r in &self.rows {
-            s += &r.join(",");
+            s += &line(r);
             s.push('\n');
         }
         s
