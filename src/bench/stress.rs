@@ -289,13 +289,74 @@ pub fn run(
         }
     }
     st.write(out, "stable_cfl").map_err(|e| e.to_string())?;
+    let sc = per_scene(&results, plan);
+    sc.write(out, "stable_cfl_by_scene")
+        .map_err(|e| e.to_string())?;
     let md = format!(
-        "# sphlab stress\n\nMachine: {}; {threads} thread(s). CFL sweep {:?}.\n\n## Largest stable CFL\n\n{}\n## All runs\n\n{}",
+        "# sphlab stress\n\nMachine: {}; {threads} thread(s). CFL sweep {:?}.\n\n## Largest stable CFL\n\n{}\n         ## By scene and speed of sound\n\nThe largest CFL below which every run completed without a leak; \
+         in brackets, larger CFL numbers that completed again above a failure.\n\n{}\n## All runs\n\n{}",
         machine(),
         plan.cfls,
         st.markdown(),
+        sc.markdown(),
         t.markdown()
     );
     std::fs::write(out.join("stress.md"), &md).map_err(|e| e.to_string())?;
     Ok((md, results))
+}
+
+/// The largest stable CFL of each scene, speed of sound, method and kernel.
+fn per_scene(results: &[StressResult], plan: &StressPlan) -> Table {
+    let mut header = vec!["scene".to_string(), "c (m/s)".to_string()];
+    for v in &plan.variants {
+        for k in &plan.kernels {
+            header.push(format!("{} {}", v.label, k.name()));
+        }
+    }
+    let mut t = Table::new(&header.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for r in results {
+        let key = (r.scenario.clone(), format!("{:.1}", r.c));
+        if !keys.contains(&key) {
+            keys.push(key);
+        }
+    }
+    let mut cfls = plan.cfls.clone();
+    cfls.sort_by(|a, b| a.total_cmp(b));
+    for (scene, c) in keys {
+        let mut row = vec![scene.clone(), c.clone()];
+        for v in &plan.variants {
+            for &k in &plan.kernels {
+                let ok = |cfl: f32| {
+                    let mut runs = results.iter().filter(|r| {
+                        r.scenario == scene
+                            && format!("{:.1}", r.c) == c
+                            && r.variant == *v
+                            && r.kernel == k
+                            && r.cfl == cfl
+                    });
+                    runs.all(|r| r.completed && r.escaped == 0)
+                };
+                let mut best = None;
+                for &cfl in &cfls {
+                    if !ok(cfl) {
+                        break;
+                    }
+                    best = Some(cfl);
+                }
+                let again: Vec<String> = cfls
+                    .iter()
+                    .filter(|&&x| best.is_none_or(|b| x > b) && ok(x))
+                    .map(|x| x.to_string())
+                    .collect();
+                let mut cell = best.map_or("none".to_string(), |b| b.to_string());
+                if !again.is_empty() {
+                    cell += &format!(" ({})", again.join(", "));
+                }
+                row.push(cell);
+            }
+        }
+        t.row(row);
+    }
+    t
 }

@@ -127,9 +127,14 @@ fn knn(c: &mut Criterion, cloud: &Cloud, pools: &[(usize, ThreadPool)]) {
             });
             drop(s);
             let mut s = SphlabKnnNearest::with_cell_factor(n, 1.26, pv);
-            timed(&mut group, "sphlab_knn_nearest_cf1.26", t, pool, true, || {
-                s.run(&cloud.glam)
-            });
+            timed(
+                &mut group,
+                "sphlab_knn_nearest_cf1.26",
+                t,
+                pool,
+                true,
+                || s.run(&cloud.glam),
+            );
             drop(s);
             let mut s = SphlabKnnUnion::new(n, pv);
             timed(&mut group, "sphlab_knn_union", t, pool, true, || {
