@@ -45,6 +45,21 @@ impl CloudSearch {
 
     /// Build the grid over `points` and find all neighbours (in cell order).
     pub fn run(&mut self, points: &[Vec3A]) {
+        let layout = self.prepare(points);
+        self.search.find(&self.sorted, layout, &mut self.cutoff);
+    }
+
+    /// knn only: build the grid and select the N−1 nearest of every point
+    /// (`self.search.directed`, in cell order), without the symmetric interaction lists the
+    /// SPH needs: the task of a plain kNN library.
+    pub fn run_nearest(&mut self, points: &[Vec3A]) -> super::KnnReport {
+        let layout = self.prepare(points);
+        self.search
+            .find_nearest(&self.sorted, layout, &mut self.cutoff)
+    }
+
+    /// Fit the grid to `points`, bin them and copy them in cell order.
+    fn prepare(&mut self, points: &[Vec3A]) -> Layout {
         let (lo, hi) = points.iter().fold(
             (Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)),
             |(lo, hi), &p| (lo.min(p), hi.max(p)),
@@ -60,12 +75,11 @@ impl CloudSearch {
         self.sorted
             .extend(self.perm.iter().map(|&k| points[k as usize]));
         self.cutoff.resize(points.len(), 0.0);
-        let layout = Layout {
+        Layout {
             n_dynamic: points.len(),
             static_offset: points.len(),
             n_static: 0,
-        };
-        self.search.find(&self.sorted, layout, &mut self.cutoff);
+        }
     }
 
     /// Results of the last [`Self::run`] in the input order.

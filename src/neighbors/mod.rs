@@ -228,6 +228,23 @@ impl NeighborSearch {
         self.transpose_walls(layout);
     }
 
+    /// knn only: the N−1 nearest of each dynamic point into [`Self::directed`] and its
+    /// cut-off radius into `cutoff`, without the interaction lists (for benchmarks against
+    /// plain kNN searches).
+    pub fn find_nearest(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) -> KnnReport {
+        self.report = knn::select_nearest(
+            &self.grid,
+            pos,
+            layout,
+            self.settings.neighbors,
+            self.settings.exact,
+            &mut self.directed,
+            &mut cutoff[..layout.n_dynamic],
+            &mut self.knn_scratch,
+        );
+        self.report
+    }
+
     /// Build the walls' lists as the transpose of the dynamic points' wall partners (the
     /// pair relation is symmetric in both methods). Serial and in increasing point order, so
     /// deterministic; its cost is proportional to the fluid–wall pairs only.

@@ -10,9 +10,8 @@ use glam::Vec3A;
 use kiddo::{NearestNeighbour, SquaredEuclidean};
 use rayon::prelude::*;
 use sphlab::neighbors::cloud::CloudSearch;
-use sphlab::neighbors::grid::CellGrid;
-use sphlab::neighbors::knn::{self, DirectedLists};
-use sphlab::neighbors::{KnnReport, Layout, Method, NeighborSettings};
+use sphlab::neighbors::knn::DirectedLists;
+use sphlab::neighbors::{KnnReport, Method, NeighborSettings};
 use splashsurf_lib::Aabb3d;
 use splashsurf_lib::nalgebra::Vector3;
 use splashsurf_lib::neighborhood_search::{
@@ -176,20 +175,11 @@ fn knn_settings_cf(n: usize, cell_factor: f32) -> NeighborSettings {
 }
 
 /// sphlab kNN, nearest lists only: the grid build and sort of [`CloudSearch::run`] followed
-/// by [`knn::select_nearest`] (exact), without the symmetric SPH interaction lists. This is
-/// the task kiddo's `nearest_n` does.
+/// by the exact N-nearest selection ([`CloudSearch::run_nearest`]), without the symmetric SPH
+/// interaction lists. This is the task kiddo's `nearest_n` does.
 pub struct SphlabKnnNearest {
-    n: usize,
-    cell: f32,
-    grid: CellGrid,
-    /// `perm[k]` = input index of the point in cell slot `k`.
-    pub perm: Vec<u32>,
-    /// The points in cell order.
-    pub sorted: Vec<Vec3A>,
-    cutoff: Vec<f32>,
-    /// The N−1 nearest others of each point, in cell order.
-    pub directed: DirectedLists,
-    scratch: knn::Scratch,
+    /// The reusable search.
+    pub search: CloudSearch,
 }
 
 impl SphlabKnnNearest {
@@ -201,53 +191,19 @@ impl SphlabKnnNearest {
     /// Cell edge `cell_factor·rN`: with 1.26 (the paper's C) fewer rows need the exact
     /// search widened beyond the 27 cells.
     pub fn with_cell_factor(n: usize, cell_factor: f32, particle_volume: f32) -> Self {
-        let cell = knn_settings_cf(n, cell_factor).cell_edge(particle_volume);
         SphlabKnnNearest {
-            n,
-            cell,
-            grid: CellGrid::new(Vec3A::ZERO, Vec3A::ONE, cell),
-            perm: Vec::new(),
-            sorted: Vec::new(),
-            cutoff: Vec::new(),
-            directed: DirectedLists::default(),
-            scratch: knn::Scratch::default(),
+            search: CloudSearch::new(knn_settings_cf(n, cell_factor), particle_volume),
         }
     }
 
-    /// Build and query (the same steps as `CloudSearch::run` up to the N-nearest selection).
+    /// Build and query.
     pub fn run(&mut self, points: &[Vec3A]) -> KnnReport {
-        let (lo, hi) = points.iter().fold(
-            (Vec3A::splat(f32::MAX), Vec3A::splat(f32::MIN)),
-            |(lo, hi), &p| (lo.min(p), hi.max(p)),
-        );
-        let cell = self.cell;
-        self.grid.reshape(lo, hi + Vec3A::splat(1e-3 * cell), cell);
-        let inside = self.grid.sort_dynamic(points, &mut self.perm);
-        assert_eq!(inside, points.len());
-        self.sorted.clear();
-        self.sorted
-            .extend(self.perm.iter().map(|&k| points[k as usize]));
-        self.cutoff.resize(points.len(), 0.0);
-        let layout = Layout {
-            n_dynamic: points.len(),
-            static_offset: points.len(),
-            n_static: 0,
-        };
-        knn::select_nearest(
-            &self.grid,
-            &self.sorted,
-            layout,
-            self.n,
-            true,
-            &mut self.directed,
-            &mut self.cutoff,
-            &mut self.scratch,
-        )
+        self.search.run_nearest(points)
     }
 
     /// Sum over all points of the distances to their N−1 nearest others (f64).
     pub fn distance_sum(&self) -> f64 {
-        directed_distance_sum(&self.sorted, &self.directed)
+        directed_distance_sum(&self.search.sorted, &self.search.search.directed)
     }
 }
 
@@ -434,7 +390,7 @@ pub fn check_agreement(cloud: &Cloud, radii_d: &[f32], ns: &[usize]) {
         let mut b = SphlabKnnUnion::new(k, pv);
         b.run(&cloud.glam);
         let kd = kiddo_nearest_n(&cloud.arrays, k);
-        let len_a: usize = (0..n).map(|r| a.directed.row_len(r)).sum();
+        let len_a: usize = (0..n).map(|r| a.search.search.directed.row_len(r)).sum();
         let len_b: usize = (0..n).map(|r| b.search.search.directed.row_len(r)).sum();
         let len_kd = kiddo_pairs(&kd);
         let (sa, sb, skd) = (
