@@ -371,9 +371,9 @@ impl Lane {
         }
     }
 
-    fn status(&self, name: &str) -> LaneStatus {
+    fn status(&mut self, name: &str) -> LaneStatus {
+        let st = *self.solver.stats();
         let s = &self.solver;
-        let st = *s.stats();
         LaneStatus {
             name: name.to_string(),
             settings: s.search.settings,
@@ -914,7 +914,7 @@ impl Thread {
         self.seq += 1;
         let lanes = self
             .lanes
-            .iter()
+            .iter_mut()
             .enumerate()
             .map(|(k, l)| l.status(LANE_NAMES[k]))
             .collect();
