@@ -197,16 +197,7 @@ impl NeighborSearch {
                 );
             }
             Method::Knn => {
-                self.report = knn::select_nearest(
-                    &self.grid,
-                    pos,
-                    layout,
-                    self.settings.neighbors,
-                    self.settings.exact,
-                    &mut self.directed,
-                    &mut cutoff[..n_dyn],
-                    &mut self.knn_scratch,
-                );
+                self.find_nearest(pos, layout, cutoff);
                 let static_cut = if layout.n_static > 0 {
                     cutoff[layout.static_offset]
                 } else {
