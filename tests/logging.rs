@@ -6,6 +6,8 @@ use sphlab::{driver, scenario, solver};
 
 use driver::{Control, End, Observer, Series};
 use logging::{LogOptions, RerunLogger, SinkOptions};
+mod common;
+use common::chunks;
 use rerun::log::{Chunk, LogMsg};
 use solver::Solver;
 use std::collections::BTreeMap;
@@ -53,23 +55,6 @@ fn control(steps: u64) -> Control {
         sample_interval: 0.0,
         stop: Arc::new(AtomicBool::new(false)),
     }
-}
-
-/// Recording chunks by entity path (recording store only, blueprint excluded).
-fn chunks(msgs: impl IntoIterator<Item = LogMsg>) -> BTreeMap<String, Vec<Chunk>> {
-    let mut out: BTreeMap<String, Vec<Chunk>> = BTreeMap::new();
-    for m in msgs {
-        if let LogMsg::ArrowMsg(store, arrow) = m
-            && store.is_recording()
-        {
-            let c = Chunk::from_arrow_msg(&arrow).expect("chunk");
-            let path = c.entity_path().to_string();
-            out.entry(path.trim_start_matches('/').to_string())
-                .or_default()
-                .push(c);
-        }
-    }
-    out
 }
 
 /// `(step, values)` of one component of an entity, over all its temporal chunks.

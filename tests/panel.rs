@@ -5,11 +5,12 @@
 
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
-use rerun::log::{Chunk, LogMsg};
+mod common;
+use common::chunks;
+use rerun::log::LogMsg;
 use sphlab::neighbors::{Method, radius_for_count};
 use sphlab::scenario::{self, Scenario};
 use sphlab::ui::{Command, PanelState, Status, Worker, WorkerOptions, panel_ui};
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -180,23 +181,6 @@ fn side_by_side_runs_two_solvers_in_lockstep() {
     h.run();
     let _ = h.get_by_label("Run B");
     worker.shutdown();
-}
-
-/// Recording chunks by entity path (recording store only).
-fn chunks(msgs: impl IntoIterator<Item = LogMsg>) -> BTreeMap<String, Vec<Chunk>> {
-    let mut out: BTreeMap<String, Vec<Chunk>> = BTreeMap::new();
-    for m in msgs {
-        if let LogMsg::ArrowMsg(store, arrow) = m
-            && store.is_recording()
-        {
-            let c = Chunk::from_arrow_msg(&arrow).expect("chunk");
-            let path = c.entity_path().to_string();
-            out.entry(path.trim_start_matches('/').to_string())
-                .or_default()
-                .push(c);
-        }
-    }
-    out
 }
 
 #[test]

@@ -275,3 +275,22 @@ fn leaving_particles_are_retired_only_with_the_skip() {
     assert_eq!(off.retired, 0);
     assert_eq!(off.particles.n_active + off.escaped, n);
 }
+
+/// Statistics are computed lazily from the last step's neighbour lists; reading them after
+/// a switch of method (before the next step) must describe that step, not index lists the
+/// new method has not built yet.
+#[test]
+fn statistics_read_after_a_switch_describe_the_last_step() {
+    let s = load("scenarios/dam_break.toml", &["spacing=0.0095"]);
+    let mut solver = Solver::from_scenario(&s);
+    for _ in 0..5 {
+        solver.step().unwrap();
+    }
+    let before = *solver.clone().stats();
+    let mut knn = solver.search.settings;
+    knn.method = sphlab::neighbors::Method::Knn;
+    solver.set_neighbors(knn);
+    assert_eq!(*solver.stats(), before);
+    solver.step().unwrap();
+    assert_eq!(solver.stats().neighbors_min, 35);
+}

@@ -272,6 +272,9 @@ impl Solver {
     /// Change the neighbour settings; takes effect at the next step. Positions,
     /// velocities and densities carry over. Only a changed cell edge re-bins the walls.
     pub fn set_neighbors(&mut self, settings: NeighborSettings) {
+        // The lazy statistics of the last step read its neighbour lists through the current
+        // settings: take them now, before the settings stop matching the lists.
+        self.stats();
         let v = self.particle_volume();
         let old_edge = self.search.grid.cell_edge();
         self.search.settings = settings;
