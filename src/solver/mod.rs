@@ -512,7 +512,12 @@ impl Solver {
                         .for_each(|(r, d)| *r += *d * dt);
                 }
             }
-            s.packed.pack_xr(0..n, &p.pos, &p.rho);
+            // Positions are packed already: only the new densities go in.
+            s.packed.xr[..n]
+                .par_iter_mut()
+                .zip(p.rho[..n].par_iter())
+                .with_min_len(4096)
+                .for_each(|(x, &r)| x.w = r);
             forces::fluid_pressure(
                 params,
                 &p.rho[..n],
