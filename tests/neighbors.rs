@@ -161,3 +161,65 @@ fn knn_with_fewer_candidates_than_n_counts_them() {
     assert!(r.report.fewer_than_n > 0);
     assert!(r.nearest.iter().all(|l| l.len() <= 34));
 }
+
+/// The paper's knn (no `exact`): the N−1 nearest among the points of the 27 cells around a
+/// point, and interaction partners `r_ij < max(c_i, c_j)` among the same 27 cells. Checked
+/// against a brute-force reference restricted to those cells, so that the trimmed cell
+/// visits and the guaranteed-radius shortcut of the selection change nothing.
+#[test]
+fn paper_knn_equals_the_27_cell_reference() {
+    use sphlab::neighbors::cloud::CloudSearch;
+    for (seed, nn, cell_factor) in [(5, 20, 1.0), (6, 35, 1.0), (7, 35, 1.26), (8, 55, 1.26)] {
+        let pts = random_cloud(700, 1.0, seed);
+        let mut cs = CloudSearch::new(
+            settings(Method::Knn, nn, 0.0, cell_factor, false),
+            1.0 / 700.0,
+        );
+        cs.run(&pts);
+        let grid = &cs.search.grid;
+        let cells: Vec<[usize; 3]> = cs.sorted.iter().map(|&p| grid.coords_clamped(p)).collect();
+        let near = |a: [usize; 3], b: [usize; 3]| (0..3).all(|k| a[k].abs_diff(b[k]) <= 1);
+        let m = nn - 1;
+        let mut compared = 0;
+        for (i, &x) in cs.sorted.iter().enumerate() {
+            let block: Vec<usize> = (0..pts.len())
+                .filter(|&j| j != i && near(cells[i], cells[j]))
+                .collect();
+            let mut union: Vec<u32> = block
+                .iter()
+                .filter(|&&j| {
+                    let c = cs.cutoff[i].max(cs.cutoff[j]);
+                    (x - cs.sorted[j]).length_squared() < c * c
+                })
+                .map(|&j| j as u32)
+                .collect();
+            union.sort_unstable();
+            let mut got: Vec<u32> = cs.search.interactions.row(i).to_vec();
+            got.sort_unstable();
+            assert_eq!(got, union, "interaction partners of point {i} (N = {nn})");
+            if block.len() < m {
+                continue;
+            }
+            let mut d: Vec<(f32, u32)> = block
+                .iter()
+                .map(|&j| ((x - cs.sorted[j]).length_squared(), j as u32))
+                .collect();
+            d.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut want: Vec<u32> = d[..m].iter().map(|e| e.1).collect();
+            want.sort_unstable();
+            let mut nearest = cs.search.directed.row(i).to_vec();
+            nearest.sort_unstable();
+            assert_eq!(nearest, want, "N nearest of point {i} (N = {nn})");
+            let rc = d[m - 1].0.sqrt();
+            assert!(
+                (cs.cutoff[i] - rc).abs() <= 1e-5 * rc,
+                "cut-off of point {i}"
+            );
+            compared += 1;
+        }
+        assert!(
+            compared > 500,
+            "too few points with N candidates: {compared}"
+        );
+    }
+}

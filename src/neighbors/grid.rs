@@ -10,6 +10,10 @@ use glam::Vec3A;
 use rayon::prelude::*;
 use std::ops::Range;
 
+/// Rings up to which the trimmed visitors test cells one by one (beyond, they visit the
+/// whole block).
+pub const GAP_RINGS: usize = 4;
+
 /// Sentinel cell id for a point outside the grid.
 pub const OUTSIDE: u32 = u32::MAX;
 
@@ -227,6 +231,133 @@ impl CellGrid {
         }
     }
 
+    /// Like [`CellGrid::for_each_run`], but only the cells that can hold a point closer than
+    /// `r` to `p` (in cell `c`): each (y, z) row's run is trimmed to the cells whose box is
+    /// nearer than `r`, and a row with none is skipped. With cells of edge `r` this drops about
+    /// 30% of the 27 cells' candidates. The bound is widened by a relative 1e-5, as in
+    /// [`CellGrid::for_each_run_reaching`]; beyond [`GAP_RINGS`] rings it visits the whole
+    /// block.
+    #[inline(always)]
+    pub fn for_each_run_within(
+        &self,
+        p: Vec3A,
+        c: [usize; 3],
+        k: usize,
+        r: f32,
+        mut f: impl FnMut(usize, usize),
+    ) {
+        if k > GAP_RINGS {
+            return self.for_each_run(c, k, f);
+        }
+        let r2 = r * r * (1.0 + 1e-5);
+        let ([gx, gy, gz], [x0, y0, z0], [nx_run, ny_run, nz_run]) = self.slab_gaps(p, c, k);
+        let [nx, ny, _] = self.dims;
+        for (dz, &gz) in gz[..nz_run].iter().enumerate() {
+            if gz >= r2 {
+                continue;
+            }
+            for (dy, &gy) in gy[..ny_run].iter().enumerate() {
+                let rest = r2 - gz - gy;
+                if rest <= 0.0 {
+                    continue;
+                }
+                // The gaps fall to 0 at p's own cell and rise on both sides (for a point
+                // outside the grid, clamped into `c`, they may all be positive).
+                let mut a = 0;
+                while a < nx_run && gx[a] >= rest {
+                    a += 1;
+                }
+                if a == nx_run {
+                    continue;
+                }
+                let mut b = nx_run - 1;
+                while gx[b] >= rest {
+                    b -= 1;
+                }
+                let row = nx * (y0 + dy + ny * (z0 + dz));
+                f(row + x0 + a, row + x0 + b);
+            }
+        }
+    }
+
+    /// Like [`CellGrid::for_each_run_within`], with a radius per cell: cell `id` is visited
+    /// when its box is nearer to `p` than `reach2(id).sqrt()` (e.g. the largest cut-off of
+    /// the cell's points), and the visited cells of a row are passed on as maximal runs.
+    ///
+    /// The test is on squared gaps between `p` and the cell slabs, with no square root or
+    /// float-to-index conversion, because it runs for every cell of every point; `reach2` is
+    /// widened by a relative 1e-5, so no point at `|p − q|² < reach²` in float arithmetic is
+    /// missed.
+    #[inline(always)]
+    pub fn for_each_run_reaching(
+        &self,
+        p: Vec3A,
+        c: [usize; 3],
+        k: usize,
+        reach2: impl Fn(usize) -> f32,
+        mut f: impl FnMut(usize, usize),
+    ) {
+        let widen = 1.0 + 1e-5;
+        if k > GAP_RINGS {
+            // Rare (an exact knn cut-off beyond four cells): test each cell's box directly.
+            return self.for_each_run(c, k, |a, b| {
+                for id in a..=b {
+                    if self.dist2_to_cell(p, id) < reach2(id) * widen {
+                        f(id, id);
+                    }
+                }
+            });
+        }
+        let ([gx, gy, gz], [x0, y0, z0], [nx_run, ny_run, nz_run]) = self.slab_gaps(p, c, k);
+        let [nx, ny, _] = self.dims;
+        for (dz, &gz) in gz[..nz_run].iter().enumerate() {
+            for (dy, &gy) in gy[..ny_run].iter().enumerate() {
+                let base = gz + gy;
+                let first = nx * (y0 + dy + ny * (z0 + dz)) + x0;
+                let mut open = None;
+                for (t, &gx) in gx[..nx_run].iter().enumerate() {
+                    let id = first + t;
+                    let near = gx + base < reach2(id) * widen;
+                    match (near, open) {
+                        (true, None) => open = Some(id),
+                        (false, Some(a)) => {
+                            f(a, id - 1);
+                            open = None;
+                        }
+                        _ => {}
+                    }
+                }
+                if let Some(a) = open {
+                    f(a, first + nx_run - 1);
+                }
+            }
+        }
+    }
+
+    /// Squared gaps from `p` to the slabs of the cells within `k` of `c` along each axis (0
+    /// inside a slab), with the first cell index and the count per axis.
+    #[inline(always)]
+    fn slab_gaps(
+        &self,
+        p: Vec3A,
+        c: [usize; 3],
+        k: usize,
+    ) -> ([[f32; 2 * GAP_RINGS + 1]; 3], [usize; 3], [usize; 3]) {
+        let mut g = [[0.0f32; 2 * GAP_RINGS + 1]; 3];
+        let mut first = [0; 3];
+        let mut count = [0; 3];
+        for a in 0..3 {
+            first[a] = c[a].saturating_sub(k);
+            count[a] = (c[a] + k).min(self.dims[a] - 1) - first[a] + 1;
+            for (t, g) in g[a].iter_mut().enumerate().take(count[a]) {
+                let lo = self.lo[a] + (first[a] + t) as f32 * self.cell;
+                let d = (lo - p[a]).max(p[a] - (lo + self.cell)).max(0.0);
+                *g = d * d;
+            }
+        }
+        (g, first, count)
+    }
+
     /// Visit the x-runs of the cells at Chebyshev distance exactly `k` from `c` (a shell).
     pub fn for_each_shell_run(&self, c: [usize; 3], k: usize, mut f: impl FnMut(usize, usize)) {
         if k == 0 {
@@ -339,5 +470,46 @@ mod tests {
         block.sort();
         shells.sort();
         assert_eq!(block, shells);
+    }
+
+    /// Every cell holding a point nearer than the radius is visited, once, and only cells
+    /// of the block are: for points inside the grid and for points outside it (clamped).
+    #[test]
+    fn trimmed_visits_keep_every_cell_within_reach() {
+        let g = CellGrid::new(Vec3A::ZERO, Vec3A::new(1.0, 0.8, 0.6), 0.1);
+        let mut s = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for trial in 0..400 {
+            let p = Vec3A::new(next() * 1.2 - 0.1, next() * 1.0 - 0.1, next() * 0.8 - 0.1);
+            let c = g.coords_clamped(p);
+            let k = 1 + trial % 3;
+            let r = 0.1 * k as f32 * (0.5 + next());
+            let per_cell = |id: usize| (0.03 * (id % 7) as f32 + r * 0.5).powi(2);
+            let mut block = Vec::new();
+            g.for_each_run(c, k, |a, b| block.extend(a..=b));
+            let (mut within, mut reaching) = (Vec::new(), Vec::new());
+            g.for_each_run_within(p, c, k, r, |a, b| within.extend(a..=b));
+            g.for_each_run_reaching(p, c, k, per_cell, |a, b| reaching.extend(a..=b));
+            for (visited, reach2) in [
+                (&mut within, &(|_| r * r) as &dyn Fn(usize) -> f32),
+                (&mut reaching, &per_cell),
+            ] {
+                let n = visited.len();
+                visited.sort_unstable();
+                visited.dedup();
+                assert_eq!(visited.len(), n, "a cell was visited twice");
+                assert!(visited.iter().all(|id| block.contains(id)));
+                for &id in &block {
+                    if g.dist2_to_cell(p, id) < reach2(id) {
+                        assert!(visited.contains(&id), "cell {id} within reach skipped");
+                    }
+                }
+            }
+        }
     }
 }

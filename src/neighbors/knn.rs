@@ -91,9 +91,26 @@ pub fn select_nearest(
                 let i = chunk * CHUNK_ROWS + k;
                 let x = pos[i];
                 let c = grid.coords_clamped(x);
+                // Fast path: every point nearer than the block's guaranteed radius g lies in
+                // the block, so when at least N−1 do, the N−1 nearest are among them and the
+                // far candidates need not be gathered or selected from (about a quarter of
+                // the block's points with cells of 1.26·rN). The result is the same as
+                // selecting from the whole block, and it is exact.
+                let g = grid.guaranteed_radius(x, c, 1);
                 cand.clear();
-                grid.for_each_run(c, 1, |a, b| gather(grid, pos, layout, a, b, x, i, cand));
+                if g.is_finite() && m > 0 {
+                    let g2 = g * g;
+                    grid.for_each_run_within(x, c, 1, g, |a, b| {
+                        gather_within(grid, pos, layout, a, b, x, i, g2, cand)
+                    });
+                    if cand.len() < m {
+                        cand.clear();
+                    }
+                }
                 let mut ring = 1;
+                if cand.is_empty() {
+                    grid.for_each_run(c, 1, |a, b| gather(grid, pos, layout, a, b, x, i, cand));
+                }
                 let rc2 = loop {
                     let rc2 = select(cand, m);
                     if ring == 1 {
@@ -169,6 +186,54 @@ fn gather(
     }
 }
 
+/// Like [`gather`], but only the candidates with squared distance below `r2`.
+///
+/// Branch-free: about a quarter of the block's points pass, in no predictable order, so
+/// every candidate is written to spare capacity and the length advances by the test.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn gather_within(
+    grid: &CellGrid,
+    pos: &[Vec3A],
+    layout: Layout,
+    a: usize,
+    b: usize,
+    x: Vec3A,
+    skip: usize,
+    r2: f32,
+    cand: &mut Vec<(f32, u32)>,
+) {
+    let off = layout.static_offset;
+    let r = grid.dyn_range(a, b);
+    push_nearer(pos, r.start, r.end, x, skip, r2, cand);
+    let r = grid.static_range(a, b);
+    push_nearer(pos, off + r.start, off + r.end, x, usize::MAX, r2, cand);
+}
+
+#[inline]
+fn push_nearer(
+    pos: &[Vec3A],
+    start: usize,
+    end: usize,
+    x: Vec3A,
+    skip: usize,
+    r2: f32,
+    cand: &mut Vec<(f32, u32)>,
+) {
+    cand.reserve(end - start);
+    let spare = &mut cand.spare_capacity_mut()[..end - start];
+    let mut n = 0;
+    for (k, &p) in pos[start..end].iter().enumerate() {
+        let j = start + k;
+        let d2 = (x - p).length_squared();
+        spare[n].write((d2, j as u32));
+        n += (d2 < r2 && j != skip) as usize;
+    }
+    let len = cand.len() + n;
+    // SAFETY: the first `n ≤ end − start` spare slots were written above.
+    unsafe { cand.set_len(len) };
+}
+
 /// Partition `cand` so that its first `m` entries are the `m` nearest; return the squared
 /// distance of the farthest of them (of all candidates when there are no more than `m`).
 #[inline]
@@ -187,7 +252,8 @@ fn select(cand: &mut [(f32, u32)], m: usize) -> f32 {
 /// `{ j : r_ij < max(rcut_i, rcut_j) }` of the dynamic points, split by group. With
 /// `rings == 1` (the paper's 27 cells) this is exactly the union of both directions of the
 /// N-nearest relation; with more rings (the `exact` option) cells that no cut-off can reach
-/// are skipped.
+/// are skipped. In both cases a cell is scanned only if its box is nearer than
+/// `max(rcut_i, largest cut-off in the cell)`.
 #[allow(clippy::too_many_arguments)]
 pub fn union_lists(
     grid: &CellGrid,
@@ -204,23 +270,23 @@ pub fn union_lists(
     } else {
         0.0
     };
-    if rings > 1 {
-        scratch.cell_max.resize(grid.num_cells(), 0.0);
-        scratch
-            .cell_max
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(id, m)| {
-                let r = grid.dyn_range(id, id);
-                let d = cutoff[r].iter().fold(0.0_f32, |a, &c| a.max(c));
-                *m = if grid.static_count(id) > 0 {
-                    d.max(static_cut)
-                } else {
-                    d
-                };
-            });
-    }
+    // The largest cut-off in each cell: a cell is scanned only if its box is nearer than
+    // max(rcut_i, that), so that no pair with r_ij < max(rcut_i, rcut_j) is missed.
+    scratch.cell_max.resize(grid.num_cells(), 0.0);
+    scratch
+        .cell_max
+        .par_iter_mut()
+        .enumerate()
+        .with_min_len(1024)
+        .for_each(|(id, m)| {
+            let r = grid.dyn_range(id, id);
+            let d = cutoff[r].iter().fold(0.0_f32, |a, &c| a.max(c));
+            *m = if grid.static_count(id) > 0 {
+                d.max(static_cut)
+            } else {
+                d
+            };
+        });
     let cell_max = &scratch.cell_max;
     let off = layout.static_offset;
     build_pair(fluid, walls, layout.n_dynamic, |i, out, out_w| {
@@ -242,18 +308,16 @@ pub fn union_lists(
                 out_w,
             );
         };
-        if rings == 1 {
-            grid.for_each_run(c, 1, scan);
-        } else {
-            grid.for_each_run(c, rings, |a, b| {
-                for (id, &cm) in cell_max.iter().enumerate().take(b + 1).skip(a) {
-                    let reach = ci.max(cm);
-                    if grid.dist2_to_cell(x, id) < reach * reach {
-                        scan(id, id);
-                    }
-                }
-            });
-        }
+        grid.for_each_run_reaching(
+            x,
+            c,
+            rings,
+            |id| {
+                let reach = ci.max(cell_max[id]);
+                reach * reach
+            },
+            &mut scan,
+        );
     });
 }
 
