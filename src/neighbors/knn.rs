@@ -93,12 +93,14 @@ pub fn select_nearest(
                 let c = grid.coords_clamped(x);
                 // Fast path: every point nearer than the block's guaranteed radius g lies in
                 // the block, so when at least N−1 do, the N−1 nearest are among them and the
-                // far candidates need not be gathered or selected from (about a quarter of
-                // the block's points with cells of 1.26·rN). The result is the same as
-                // selecting from the whole block, and it is exact.
+                // rest of the block need not be gathered or selected from (with cells of
+                // 1.26·rN about three quarters of it). The result is the same as selecting
+                // from the whole block, and it is exact. It is tried only where the block's
+                // mean density predicts N−1 points within g with a margin, since a failed
+                // try costs a second gather (cells of rN, the free surface).
                 let g = grid.guaranteed_radius(x, c, 1);
                 cand.clear();
-                if g.is_finite() && m > 0 {
+                if g.is_finite() && m > 0 && likely_within(grid, c, g, m) {
                     let g2 = g * g;
                     grid.for_each_run_within(x, c, 1, g, |a, b| {
                         gather_within(grid, pos, layout, a, b, x, i, g2, cand)
@@ -184,6 +186,22 @@ fn gather(
     for (k, &p) in pos[off + r.start..off + r.end].iter().enumerate() {
         cand.push(((x - p).length_squared(), (off + r.start + k) as u32));
     }
+}
+
+/// Whether the block of 27 cells around `c`, at its mean density, holds 1.25·m points
+/// within `g` of a point of `c`.
+#[inline]
+fn likely_within(grid: &CellGrid, c: [usize; 3], g: f32, m: usize) -> bool {
+    let mut n = 0;
+    grid.for_each_run(c, 1, |a, b| {
+        n += grid.dyn_range(a, b).len() + grid.static_range(a, b).len();
+    });
+    let dims = grid.dims();
+    let cells: usize = (0..3)
+        .map(|a| (c[a] + 1).min(dims[a] - 1) - c[a].saturating_sub(1) + 1)
+        .product();
+    let volume = cells as f32 * grid.cell_edge().powi(3);
+    n as f32 * (4.0 / 3.0 * std::f32::consts::PI * g * g * g) >= 1.25 * m as f32 * volume
 }
 
 /// Like [`gather`], but only the candidates with squared distance below `r2`.
