@@ -103,7 +103,7 @@ pub fn select_nearest(
                 if g.is_finite() && m > 0 && likely_within(grid, c, g, m) {
                     let g2 = g * g;
                     grid.for_each_run_within(x, c, 1, g, |a, b| {
-                        gather_within(grid, pos, layout, a, b, x, i, g2, cand)
+                        gather(grid, pos, layout, a, b, x, i, g2, cand)
                     });
                     if cand.len() < m {
                         cand.clear();
@@ -111,7 +111,9 @@ pub fn select_nearest(
                 }
                 let mut ring = 1;
                 if cand.is_empty() {
-                    grid.for_each_run(c, 1, |a, b| gather(grid, pos, layout, a, b, x, i, cand));
+                    grid.for_each_run(c, 1, |a, b| {
+                        gather(grid, pos, layout, a, b, x, i, f32::INFINITY, cand)
+                    });
                 }
                 let rc2 = loop {
                     let rc2 = select(cand, m);
@@ -130,7 +132,7 @@ pub fn select_nearest(
                     }
                     ring += 1;
                     grid.for_each_shell_run(c, ring, |a, b| {
-                        gather(grid, pos, layout, a, b, x, i, cand)
+                        gather(grid, pos, layout, a, b, x, i, f32::INFINITY, cand)
                     });
                 };
                 let take = cand.len().min(m);
@@ -162,32 +164,6 @@ pub fn select_nearest(
         })
 }
 
-/// Append the points of cells `a..=b` (dynamic and static), except `skip`, as candidates.
-#[inline]
-#[allow(clippy::too_many_arguments)]
-fn gather(
-    grid: &CellGrid,
-    pos: &[Vec3A],
-    layout: Layout,
-    a: usize,
-    b: usize,
-    x: Vec3A,
-    skip: usize,
-    cand: &mut Vec<(f32, u32)>,
-) {
-    let r = grid.dyn_range(a, b);
-    for j in r {
-        if j != skip {
-            cand.push(((x - pos[j]).length_squared(), j as u32));
-        }
-    }
-    let r = grid.static_range(a, b);
-    let off = layout.static_offset;
-    for (k, &p) in pos[off + r.start..off + r.end].iter().enumerate() {
-        cand.push(((x - p).length_squared(), (off + r.start + k) as u32));
-    }
-}
-
 /// Whether the block of 27 cells around `c`, at its mean density, holds 1.25·m points
 /// within `g` of a point of `c`.
 #[inline]
@@ -204,13 +180,15 @@ fn likely_within(grid: &CellGrid, c: [usize; 3], g: f32, m: usize) -> bool {
     n as f32 * (4.0 / 3.0 * std::f32::consts::PI * g * g * g) >= 1.25 * m as f32 * volume
 }
 
-/// Like [`gather`], but only the candidates with squared distance below `r2`.
+/// Append the points of cells `a..=b` (dynamic and static) with squared distance below `r2`
+/// (all of them for `r2 = ∞`), except `skip`, as candidates.
 ///
-/// Branch-free: about a quarter of the block's points pass, in no predictable order, so
-/// every candidate is written to spare capacity and the length advances by the test.
+/// Branch-free: in the guaranteed-radius shortcut about a quarter of the block's points
+/// pass, in no predictable order, so every candidate is written to spare capacity and the
+/// length advances by the test.
 #[inline]
 #[allow(clippy::too_many_arguments)]
-fn gather_within(
+fn gather(
     grid: &CellGrid,
     pos: &[Vec3A],
     layout: Layout,
