@@ -250,32 +250,27 @@ impl CellGrid {
             return self.for_each_run(c, k, f);
         }
         let r2 = r * r * (1.0 + 1e-5);
-        let ([gx, gy, gz], [x0, y0, z0], [nx_run, ny_run, nz_run]) = self.slab_gaps(p, c, k);
+        let gx = self.window_gaps(p, c, k, 0);
+        let gy = self.window_gaps(p, c, k, 1);
+        let gz = self.window_gaps(p, c, k, 2);
         let [nx, ny, _] = self.dims;
-        for (dz, &gz) in gz[..nz_run].iter().enumerate() {
+        let w = 2 * k + 1;
+        for (dz, &gz) in gz[..w].iter().enumerate() {
             if gz >= r2 {
-                continue;
+                continue; // also the window's slots outside the grid (infinite gaps)
             }
-            for (dy, &gy) in gy[..ny_run].iter().enumerate() {
+            for (dy, &gy) in gy[..w].iter().enumerate() {
                 let rest = r2 - gz - gy;
-                if rest <= 0.0 {
-                    continue;
+                if gx[k] >= rest {
+                    continue; // the row is out of reach (or outside the grid)
                 }
-                // The gaps fall to 0 at p's own cell and rise on both sides (for a point
-                // outside the grid, clamped into `c`, they may all be positive).
-                let mut a = 0;
-                while a < nx_run && gx[a] >= rest {
-                    a += 1;
-                }
-                if a == nx_run {
-                    continue;
-                }
-                let mut b = nx_run - 1;
-                while gx[b] >= rest {
-                    b -= 1;
-                }
-                let row = nx * (y0 + dy + ny * (z0 + dz));
-                f(row + x0 + a, row + x0 + b);
+                // Gaps rise away from p's cell on both sides, so the cells out of reach at
+                // either end of the run are counted without a data-dependent loop.
+                let left = gx[..k].iter().filter(|&&g| g >= rest).count();
+                let right = gx[k + 1..w].iter().filter(|&&g| g >= rest).count();
+                let row = nx * (c[1] + dy - k + ny * (c[2] + dz - k));
+                // Slots outside the grid count as out of reach, so both ends are inside.
+                f(row + c[0] + left - k, row + c[0] + k - right);
             }
         }
     }
@@ -332,6 +327,27 @@ impl CellGrid {
                 }
             }
         }
+    }
+
+    /// Squared gaps from `p` to the slabs of the `2k + 1` cells centred on `c` along `axis`
+    /// (0 inside a slab, infinite for the slots outside the grid).
+    #[inline(always)]
+    fn window_gaps(
+        &self,
+        p: Vec3A,
+        c: [usize; 3],
+        k: usize,
+        axis: usize,
+    ) -> [f32; 2 * GAP_RINGS + 1] {
+        let mut g = [f32::INFINITY; 2 * GAP_RINGS + 1];
+        let first = c[axis].saturating_sub(k);
+        let last = (c[axis] + k).min(self.dims[axis] - 1);
+        for i in first..=last {
+            let lo = self.lo[axis] + i as f32 * self.cell;
+            let d = (lo - p[axis]).max(p[axis] - (lo + self.cell)).max(0.0);
+            g[i + k - c[axis]] = d * d;
+        }
+        g
     }
 
     /// Squared gaps from `p` to the slabs of the cells within `k` of `c` along each axis (0
