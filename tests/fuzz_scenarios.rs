@@ -31,6 +31,10 @@ const NUMBERS: [&str; 12] = [
 fn mutate(text: &str, kind: u8, seed: u64) -> String {
     let lines: Vec<&str> = text.lines().collect();
     let pick = |n: usize| (seed as usize) % n.max(1);
+    if text.is_empty() {
+        // An earlier mutation truncated the file to nothing: nothing left to mutate.
+        return String::new();
+    }
     match kind % 6 {
         // Flip a byte.
         0 => {
@@ -75,8 +79,15 @@ fn mutate(text: &str, kind: u8, seed: u64) -> String {
             v[k] = format!("{key} = {val}");
             v.join("\n")
         }
-        // Truncate the file.
-        _ => text[..pick(text.len())].to_string(),
+        // Truncate the file, at a character boundary (a flipped byte may have left a
+        // multi-byte replacement character).
+        _ => {
+            let mut k = pick(text.len());
+            while !text.is_char_boundary(k) {
+                k -= 1;
+            }
+            text[..k].to_string()
+        }
     }
 }
 

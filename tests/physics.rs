@@ -241,18 +241,39 @@ fn switching_method_mid_run_carries_the_state_over() {
 /// exactly the same state, and its lazily computed statistics equal the eager ones.
 #[test]
 fn skips_do_not_change_the_results() {
-    let s = load("scenarios/dam_break.toml", &["spacing=0.0095"]);
-    let mut on = Solver::from_scenario(&s);
-    let mut off = Solver::from_scenario(&s);
-    off.skips = sphlab::solver::Skips::NONE;
-    for _ in 0..150 {
-        on.step().unwrap();
-        off.step().unwrap();
+    // rcut, and knn with cells of rN and of 1.26·rN: the far-cell skip changes which cells
+    // are scanned and, in knn, which candidates are selected from.
+    for (method, cell_factor) in [("rcut", "1.0"), ("knn", "1.0"), ("knn", "1.26")] {
+        let s = load(
+            "scenarios/dam_break.toml",
+            &[
+                "spacing=0.005",
+                &format!("neighbors.method=\"{method}\""),
+                &format!("neighbors.cell_factor={cell_factor}"),
+            ],
+        );
+        let mut on = Solver::from_scenario(&s);
+        let mut off = Solver::from_scenario(&s);
+        off.skips = sphlab::solver::Skips::NONE;
+        for _ in 0..40 {
+            on.step().unwrap();
+            off.step().unwrap();
+        }
+        assert_eq!(
+            on.particles.pos, off.particles.pos,
+            "{method} {cell_factor}"
+        );
+        assert_eq!(
+            on.particles.rho, off.particles.rho,
+            "{method} {cell_factor}"
+        );
+        assert_eq!(
+            on.particles.cutoff, off.particles.cutoff,
+            "{method} {cell_factor}"
+        );
+        assert_eq!(on.stats(), off.stats(), "{method} {cell_factor}");
+        assert!(on.stats().kinetic_energy > 0.0);
     }
-    assert_eq!(on.particles.pos, off.particles.pos);
-    assert_eq!(on.particles.rho, off.particles.rho);
-    assert_eq!(on.stats(), off.stats());
-    assert!(on.stats().kinetic_energy > 0.0);
 }
 
 /// Retiring: side-gap particles that leave the domain stop being computed (skips on), and

@@ -27,6 +27,9 @@ pub struct TimingPlan {
     pub repeats: usize,
     /// Also time the neighbour search over a whole run (Fig. 5).
     pub whole_run: bool,
+    /// Scan every cell of the 27 and select knn rows from the whole block, as the paper
+    /// ran both methods (`Skips::far_cells` off); else sphlab's default search.
+    pub paper_search: bool,
 }
 
 /// Median per-step phase times (s) of one configuration, with their spread.
@@ -63,6 +66,7 @@ fn measure(
     let mut nb = (0.0, 0.0);
     for _ in 0..plan.repeats.max(1) {
         let mut solver = Solver::from_scenario(&s);
+        solver.skips.far_cells = !plan.paper_search;
         let t = time_steps(&mut solver, plan.warmup, plan.steps)?;
         per.push(t.0);
         let st = solver.stats();
@@ -131,14 +135,19 @@ pub fn run(
     ]);
     let mut md = format!(
         "# bench timing: {}\n\nMachine: {}; {threads} thread(s); {} fluid particles; matching: {}; \
-         {} warm-up + {} timed steps, {} repeats (median, [min–max]).\n\n",
+         {} warm-up + {} timed steps, {} repeats (median, [min–max]); search: {}.\n\n",
         base.name,
         machine(),
         Solver::from_scenario(base).particles.n_fluid,
         matching.name(),
         plan.warmup,
         plan.steps,
-        plan.repeats
+        plan.repeats,
+        if plan.paper_search {
+            "the paper's (every cell of the 27 scanned)"
+        } else {
+            "sphlab's (cells out of reach skipped)"
+        }
     );
     for &n in &plan.detail {
         let rows: Vec<&Measured> = results.iter().filter(|r| r.n == n).collect();
@@ -281,6 +290,7 @@ pub fn run(
         for v in [&PAPER_VARIANTS[0], &PAPER_VARIANTS[2]] {
             let s = configure(base, v, n, matching.rcut_for(base, n));
             let mut solver = Solver::from_scenario(&s);
+            solver.skips.far_cells = !plan.paper_search;
             let ctl = Control {
                 end: End::Time(base.time.end),
                 sample_interval: base.time.end,

@@ -115,6 +115,10 @@ pub struct TimingArgs {
     /// Also time the neighbour search over a whole run (Fig. 5).
     #[arg(long)]
     pub whole_run: bool,
+    /// Search as the paper does: every cell of the 27 scanned, every knn row selected from
+    /// its whole block (sphlab skips the cells out of reach; the lists are the same).
+    #[arg(long)]
+    pub paper_search: bool,
     /// Match N and rcut by eq. (2) or by the stored calibration.
     #[arg(long = "match", value_enum, default_value = "theory")]
     pub matching: MatchArg,
@@ -208,6 +212,7 @@ pub fn bench(cmd: BenchCommand) -> i32 {
                 steps: a.steps,
                 repeats: a.repeats,
                 whole_run: a.whole_run,
+                paper_search: a.paper_search,
             };
             let threads = pool.current_num_threads();
             match pool.install(|| bench::timing::run(&s, &matching, &plan, threads, &a.out)) {

@@ -260,9 +260,14 @@ impl CellGrid {
                 continue; // also the window's slots outside the grid (infinite gaps)
             }
             for (dy, &gy) in gy[..w].iter().enumerate() {
+                // The row is out of reach or outside the grid (tested before the subtraction,
+                // which gives NaN for an infinite radius and an infinite gap).
+                if gz + gy >= r2 {
+                    continue;
+                }
                 let rest = r2 - gz - gy;
                 if gx[k] >= rest {
-                    continue; // the row is out of reach (or outside the grid)
+                    continue;
                 }
                 // Gaps rise away from p's cell on both sides, so the cells out of reach at
                 // either end of the run are counted without a data-dependent loop.
@@ -508,6 +513,10 @@ mod tests {
             let per_cell = |id: usize| (0.03 * (id % 7) as f32 + r * 0.5).powi(2);
             let mut block = Vec::new();
             g.for_each_run(c, k, |a, b| block.extend(a..=b));
+            // An infinite radius visits the whole block (the paper's search).
+            let mut all = Vec::new();
+            g.for_each_run_within(p, c, k, f32::INFINITY, |a, b| all.extend(a..=b));
+            assert_eq!(all, block);
             let (mut within, mut reaching) = (Vec::new(), Vec::new());
             g.for_each_run_within(p, c, k, r, |a, b| within.extend(a..=b));
             g.for_each_run_reaching(p, c, k, per_cell, |a, b| reaching.extend(a..=b));

@@ -51,7 +51,9 @@ pub struct Scratch {
 /// Select, for every dynamic row, its N nearest points (itself included, so N−1 others)
 /// among the dynamic and static points of its 27 cells, and set its cut-off radius. With
 /// `exact`, rows whose N-th neighbour could lie outside the scanned block are widened ring
-/// by ring until the list is provably the true N nearest.
+/// by ring until the list is provably the true N nearest. `skip_far_cells` allows the
+/// guaranteed-radius shortcut (same result, less work); without it every row selects from its
+/// whole block, as the paper does.
 #[allow(clippy::too_many_arguments)]
 pub fn select_nearest(
     grid: &CellGrid,
@@ -59,6 +61,7 @@ pub fn select_nearest(
     layout: Layout,
     n: usize,
     exact: bool,
+    skip_far_cells: bool,
     directed: &mut DirectedLists,
     cutoff: &mut [f32],
     scratch: &mut Scratch,
@@ -100,7 +103,7 @@ pub fn select_nearest(
                 // try costs a second gather (cells of rN, the free surface).
                 let g = grid.guaranteed_radius(x, c, 1);
                 cand.clear();
-                if g.is_finite() && m > 0 && likely_within(grid, c, g, m) {
+                if skip_far_cells && g.is_finite() && m > 0 && likely_within(grid, c, g, m) {
                     let g2 = g * g;
                     grid.for_each_run_within(x, c, 1, g, |a, b| {
                         gather(grid, pos, layout, a, b, x, i, g2, cand)
@@ -248,8 +251,9 @@ fn select(cand: &mut [(f32, u32)], m: usize) -> f32 {
 /// `{ j : r_ij < max(rcut_i, rcut_j) }` of the dynamic points, split by group. With
 /// `rings == 1` (the paper's 27 cells) this is exactly the union of both directions of the
 /// N-nearest relation; with more rings (the `exact` option) cells that no cut-off can reach
-/// are skipped. In both cases a cell is scanned only if its box is nearer than
-/// `max(rcut_i, largest cut-off in the cell)`.
+/// are skipped. With `skip_far_cells`, in both cases a cell is scanned only if its box is
+/// nearer than `max(rcut_i, largest cut-off in the cell)`; without, every cell of the block is
+/// (the lists are the same).
 #[allow(clippy::too_many_arguments)]
 pub fn union_lists(
     grid: &CellGrid,
@@ -257,6 +261,7 @@ pub fn union_lists(
     layout: Layout,
     cutoff: &[f32],
     rings: usize,
+    skip_far_cells: bool,
     scratch: &mut Scratch,
     fluid: &mut NeighborLists,
     walls: &mut NeighborLists,
@@ -309,8 +314,12 @@ pub fn union_lists(
             c,
             rings,
             |id| {
-                let reach = ci.max(cell_max[id]);
-                reach * reach
+                if skip_far_cells {
+                    let reach = ci.max(cell_max[id]);
+                    reach * reach
+                } else {
+                    f32::INFINITY
+                }
             },
             &mut scan,
         );

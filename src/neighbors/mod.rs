@@ -147,6 +147,11 @@ pub struct NeighborSearch {
     pub directed: knn::DirectedLists,
     /// knn only: inexactness counts of the last search.
     pub report: KnnReport,
+    /// Skip the cells that no pair within reach can lie in (on by default; the lists are the
+    /// same either way). Off, every cell of the 27 (or of the rings) is scanned and every
+    /// knn row selects from its whole block, as the paper ran both methods, so that its
+    /// Figs. 6–7 can be timed as it ran them (`Skips::far_cells`, `--no-skip`).
+    pub skip_far_cells: bool,
     knn_scratch: knn::Scratch,
 }
 
@@ -164,6 +169,7 @@ impl NeighborSearch {
             wall_counts: Vec::new(),
             directed: knn::DirectedLists::default(),
             report: KnnReport::default(),
+            skip_far_cells: true,
             knn_scratch: knn::Scratch::default(),
         }
     }
@@ -192,6 +198,7 @@ impl NeighborSearch {
                     layout,
                     rcut,
                     rings,
+                    self.skip_far_cells,
                     &mut self.interactions,
                     &mut self.walls,
                 );
@@ -210,6 +217,7 @@ impl NeighborSearch {
                     layout,
                     cutoff,
                     rings,
+                    self.skip_far_cells,
                     &mut self.knn_scratch,
                     &mut self.interactions,
                     &mut self.walls,
@@ -229,6 +237,7 @@ impl NeighborSearch {
             layout,
             self.settings.neighbors,
             self.settings.exact,
+            self.skip_far_cells,
             &mut self.directed,
             &mut cutoff[..layout.n_dynamic],
             &mut self.knn_scratch,

@@ -6,23 +6,28 @@ use glam::Vec3A;
 
 /// Fill, for each dynamic point, `fluid` with every other dynamic point closer than `rcut`
 /// and `walls` with every static point closer than `rcut`, scanning the cells within
-/// `rings` of the point's cell (27 cells when `rings == 1`), trimmed to the cells nearer
-/// than `rcut` (about 30% fewer candidates). Lists are symmetric.
+/// `rings` of the point's cell (27 cells when `rings == 1`). With `skip_far_cells` the rows
+/// of cells are trimmed to the cells nearer than `rcut` (29% fewer candidates at `L = rcut`);
+/// without, every cell of the block is scanned, as the paper does. Lists are symmetric and
+/// the same either way.
+#[allow(clippy::too_many_arguments)]
 pub fn fixed_radius(
     grid: &CellGrid,
     pos: &[Vec3A],
     layout: Layout,
     rcut: f32,
     rings: usize,
+    skip_far_cells: bool,
     fluid: &mut NeighborLists,
     walls: &mut NeighborLists,
 ) {
     let r2 = rcut * rcut;
     let off = layout.static_offset;
+    let reach = if skip_far_cells { rcut } else { f32::INFINITY };
     build_pair(fluid, walls, layout.n_dynamic, |i, out, out_w| {
         let x = pos[i];
         let c = grid.coords_clamped(x);
-        grid.for_each_run_within(x, c, rings, rcut, |a, b| {
+        grid.for_each_run_within(x, c, rings, reach, |a, b| {
             let range = grid.dyn_range(a, b);
             push_within(pos, range.start, range.end, x, r2, i, out);
             let range = grid.static_range(a, b);

@@ -456,6 +456,7 @@ impl Solver {
             static_offset: p.n_fluid,
             n_static: p.n_wall,
         };
+        self.search.skip_far_cells = self.skips.far_cells;
         self.search.find(&p.pos, layout, &mut p.cutoff);
     }
 

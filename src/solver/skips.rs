@@ -24,6 +24,10 @@ pub struct Skips {
     /// Loggers: send the per-particle cut-off radii only when they change (knn every
     /// frame, rcut once per value). Off: every frame.
     pub constant_cutoff_once: bool,
+    /// Neighbour search: skip the cells out of reach of a particle (trimmed rcut rows, the
+    /// knn guaranteed-radius shortcut, per-cell reach in the knn union). Off: every cell of
+    /// the 27 is scanned, as the paper does. The lists are the same.
+    pub far_cells: bool,
 }
 
 impl Skips {
@@ -34,6 +38,7 @@ impl Skips {
         lazy_stats: true,
         exits_only_when_needed: true,
         constant_cutoff_once: true,
+        far_cells: true,
     };
     /// Every skip off: the reference for `sphlab bench skip`.
     pub const NONE: Skips = Skips {
@@ -42,6 +47,7 @@ impl Skips {
         lazy_stats: false,
         exits_only_when_needed: false,
         constant_cutoff_once: false,
+        far_cells: false,
     };
 }
 
