@@ -308,27 +308,36 @@ impl CellGrid {
                 }
             });
         }
-        let ([gx, gy, gz], [x0, y0, z0], [nx_run, ny_run, nz_run]) = self.slab_gaps(p, c, k);
+        let gx = self.window_gaps(p, c, k, 0);
+        let gy = self.window_gaps(p, c, k, 1);
+        let gz = self.window_gaps(p, c, k, 2);
         let [nx, ny, _] = self.dims;
-        for (dz, &gz) in gz[..nz_run].iter().enumerate() {
-            for (dy, &gy) in gy[..ny_run].iter().enumerate() {
+        let w = 2 * k + 1;
+        for (dz, &gz) in gz[..w].iter().enumerate() {
+            for (dy, &gy) in gy[..w].iter().enumerate() {
                 let base = gz + gy;
-                let first = nx * (y0 + dy + ny * (z0 + dz)) + x0;
+                if base == f32::INFINITY {
+                    continue; // a slot outside the grid
+                }
+                let row = nx * (c[1] + dy - k + ny * (c[2] + dz - k));
                 let mut open = None;
-                for (t, &gx) in gx[..nx_run].iter().enumerate() {
-                    let id = first + t;
-                    let near = gx + base < reach2(id) * widen;
+                for (t, &gx) in gx[..w].iter().enumerate() {
+                    // Slots outside the grid have infinite gaps and never hold a cell id.
+                    let near = gx < f32::INFINITY && {
+                        let id = row + c[0] + t - k;
+                        gx + base < reach2(id) * widen
+                    };
                     match (near, open) {
-                        (true, None) => open = Some(id),
+                        (true, None) => open = Some(row + c[0] + t - k),
                         (false, Some(a)) => {
-                            f(a, id - 1);
+                            f(a, row + c[0] + t - k - 1);
                             open = None;
                         }
                         _ => {}
                     }
                 }
                 if let Some(a) = open {
-                    f(a, first + nx_run - 1);
+                    f(a, row + (c[0] + k).min(nx - 1));
                 }
             }
         }
@@ -353,30 +362,6 @@ impl CellGrid {
             g[i + k - c[axis]] = d * d;
         }
         g
-    }
-
-    /// Squared gaps from `p` to the slabs of the cells within `k` of `c` along each axis (0
-    /// inside a slab), with the first cell index and the count per axis.
-    #[inline(always)]
-    fn slab_gaps(
-        &self,
-        p: Vec3A,
-        c: [usize; 3],
-        k: usize,
-    ) -> ([[f32; 2 * GAP_RINGS + 1]; 3], [usize; 3], [usize; 3]) {
-        let mut g = [[0.0f32; 2 * GAP_RINGS + 1]; 3];
-        let mut first = [0; 3];
-        let mut count = [0; 3];
-        for a in 0..3 {
-            first[a] = c[a].saturating_sub(k);
-            count[a] = (c[a] + k).min(self.dims[a] - 1) - first[a] + 1;
-            for (t, g) in g[a].iter_mut().enumerate().take(count[a]) {
-                let lo = self.lo[a] + (first[a] + t) as f32 * self.cell;
-                let d = (lo - p[a]).max(p[a] - (lo + self.cell)).max(0.0);
-                *g = d * d;
-            }
-        }
-        (g, first, count)
     }
 
     /// Visit the x-runs of the cells at Chebyshev distance exactly `k` from `c` (a shell).

@@ -250,10 +250,9 @@ fn select(cand: &mut [(f32, u32)], m: usize) -> f32 {
 /// Fill `fluid` and `walls` with the symmetric interaction sets
 /// `{ j : r_ij < max(rcut_i, rcut_j) }` of the dynamic points, split by group. With
 /// `rings == 1` (the paper's 27 cells) this is exactly the union of both directions of the
-/// N-nearest relation; with more rings (the `exact` option) cells that no cut-off can reach
-/// are skipped. With `skip_far_cells`, in both cases a cell is scanned only if its box is
-/// nearer than `max(rcut_i, largest cut-off in the cell)`; without, every cell of the block is
-/// (the lists are the same).
+/// N-nearest relation; the `exact` option may scan more rings. With `skip_far_cells` a cell
+/// of the block is scanned only if its box is nearer than `max(rcut_i, largest cut-off in
+/// the cell)`; without, every cell of the block is. The lists are the same.
 #[allow(clippy::too_many_arguments)]
 pub fn union_lists(
     grid: &CellGrid,
