@@ -271,22 +271,25 @@ pub fn union_lists(
         0.0
     };
     // The largest cut-off in each cell: a cell is scanned only if its box is nearer than
-    // max(rcut_i, that), so that no pair with r_ij < max(rcut_i, rcut_j) is missed.
-    scratch.cell_max.resize(grid.num_cells(), 0.0);
-    scratch
-        .cell_max
-        .par_iter_mut()
-        .enumerate()
-        .with_min_len(1024)
-        .for_each(|(id, m)| {
-            let r = grid.dyn_range(id, id);
-            let d = cutoff[r].iter().fold(0.0_f32, |a, &c| a.max(c));
-            *m = if grid.static_count(id) > 0 {
-                d.max(static_cut)
-            } else {
-                d
-            };
-        });
+    // max(rcut_i, that), so that no pair with r_ij < max(rcut_i, rcut_j) is missed. Not
+    // needed (and not computed) when every cell is scanned.
+    if skip_far_cells {
+        scratch.cell_max.resize(grid.num_cells(), 0.0);
+        scratch
+            .cell_max
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(id, m)| {
+                let r = grid.dyn_range(id, id);
+                let d = cutoff[r].iter().fold(0.0_f32, |a, &c| a.max(c));
+                *m = if grid.static_count(id) > 0 {
+                    d.max(static_cut)
+                } else {
+                    d
+                };
+            });
+    }
     let cell_max = &scratch.cell_max;
     let off = layout.static_offset;
     build_pair(fluid, walls, layout.n_dynamic, |i, out, out_w| {
