@@ -311,20 +311,15 @@ pub fn union_lists(
                 out_w,
             );
         };
-        grid.for_each_run_reaching(
-            x,
-            c,
-            rings,
-            |id| {
-                if skip_far_cells {
-                    let reach = ci.max(cell_max[id]);
-                    reach * reach
-                } else {
-                    f32::INFINITY
-                }
-            },
-            &mut scan,
-        );
+        if skip_far_cells {
+            let reach2 = |id: usize| {
+                let reach = ci.max(cell_max[id]);
+                reach * reach
+            };
+            grid.for_each_run_reaching(x, c, rings, reach2, &mut scan);
+        } else {
+            grid.for_each_run(c, rings, &mut scan);
+        }
     });
 }
 

@@ -23,11 +23,10 @@ pub fn fixed_radius(
 ) {
     let r2 = rcut * rcut;
     let off = layout.static_offset;
-    let reach = if skip_far_cells { rcut } else { f32::INFINITY };
     build_pair(fluid, walls, layout.n_dynamic, |i, out, out_w| {
         let x = pos[i];
         let c = grid.coords_clamped(x);
-        grid.for_each_run_within(x, c, rings, reach, |a, b| {
+        let scan = |a: usize, b: usize| {
             let range = grid.dyn_range(a, b);
             push_within(pos, range.start, range.end, x, r2, i, out);
             let range = grid.static_range(a, b);
@@ -40,7 +39,14 @@ pub fn fixed_radius(
                 usize::MAX,
                 out_w,
             );
-        });
+        };
+        // The paper's search takes the plain block visit: through the trimmed visitor with
+        // an infinite reach it would pay for gap tests that skip nothing.
+        if skip_far_cells {
+            grid.for_each_run_within(x, c, rings, rcut, scan);
+        } else {
+            grid.for_each_run(c, rings, scan);
+        }
     });
 }
 
