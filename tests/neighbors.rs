@@ -223,3 +223,33 @@ fn paper_knn_equals_the_27_cell_reference() {
         );
     }
 }
+
+/// The scalar candidate filter and the one this CPU selects (AVX-512 where it has it) give
+/// the same lists, cut-offs and reports in both methods, including the paper's knn.
+#[test]
+fn scalar_and_vector_filters_give_the_same_lists() {
+    use sphlab::neighbors::cloud::CloudSearch;
+    use sphlab::neighbors::filter::Simd;
+    let pts = jittered_lattice(14, 0.1, 0.3, 11);
+    let v = 1e-3;
+    for s in [
+        settings(Method::Rcut, 35, 0.2, 1.0, false),
+        settings(Method::Rcut, 35, 0.24, 0.5, false),
+        settings(Method::Knn, 35, 0.0, 1.0, true),
+        settings(Method::Knn, 55, 0.0, 1.26, true),
+        settings(Method::Knn, 35, 0.0, 1.0, false),
+    ] {
+        let run = |simd: Simd| {
+            let mut cs = CloudSearch::new(s, v);
+            cs.search.filter.set_simd(simd);
+            cs.run(&pts);
+            assert_eq!(cs.search.filter.simd(), simd.available());
+            cs.results()
+        };
+        let (a, b) = (run(Simd::Scalar), run(Simd::detect()));
+        assert_eq!(a.interactions, b.interactions, "{s:?}");
+        assert_eq!(a.nearest, b.nearest, "{s:?}");
+        assert_eq!(a.cutoff, b.cutoff, "{s:?}");
+        assert_eq!(a.report, b.report, "{s:?}");
+    }
+}

@@ -144,5 +144,6 @@ pub fn machine() -> String {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
-    format!("{cpu}, {cores} cores")
+    let filter = crate::neighbors::filter::Simd::detect().name();
+    format!("{cpu}, {cores} cores, {filter} candidate filter")
 }

@@ -29,6 +29,11 @@ pub struct ScalingPlan {
     /// Time at least this long (s): small problems take more steps, so that short steps
     /// are not lost in the machine's noise.
     pub min_time: f64,
+    /// Timed rounds per point. The thread counts of a (size, method) take turns, one round
+    /// each, stepping in lock-step through the same states, and each keeps its fastest
+    /// round: a burst of load from the machine's neighbours then spoils one round of one
+    /// thread count, not the speed-up.
+    pub rounds: usize,
 }
 
 /// One measured configuration.
@@ -88,27 +93,39 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
         for v in &plan.variants {
             let rcut = super::Matching::Theory.rcut_for(&s0, plan.n);
             let s = configure(&s0, v, plan.n, rcut);
+            let mut runs = Vec::new();
             for &t in &plan.threads {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(t)
                     .build()
                     .map_err(|e| e.to_string())?;
-                let p = pool.install(|| -> Result<Point, String> {
-                    let mut solver = Solver::from_scenario(&s);
-                    // A first sample sets how many steps fill `min_time`.
-                    let probe = time_steps(&mut solver, plan.warmup, plan.steps.min(5))?;
-                    let per = probe.total().max(1e-9);
-                    let steps = plan.steps.max((plan.min_time / per).ceil() as u64);
-                    let phases = time_steps(&mut solver, 0, steps)?.0;
-                    Ok(Point {
-                        label: v.label,
-                        threads: t,
-                        fluid: solver.particles.n_fluid,
-                        walls: solver.particles.n_wall,
-                        phases,
-                        solver_bytes: solver.memory_bytes(),
-                    })
-                })?;
+                let mut solver = pool.install(|| Solver::from_scenario(&s));
+                // A first sample sets how many steps fill `min_time`.
+                let probe =
+                    pool.install(|| time_steps(&mut solver, plan.warmup, plan.steps.min(5)))?;
+                runs.push((t, pool, solver, probe.total().max(1e-9), None::<[f64; 5]>));
+            }
+            // The same steps for every thread count (those of the fastest), so that they
+            // time the same states.
+            let per = runs.iter().map(|r| r.3).fold(f64::MAX, f64::min);
+            let steps = plan.steps.max((plan.min_time / per).ceil() as u64);
+            for _ in 0..plan.rounds.max(1) {
+                for (_, pool, solver, _, best) in &mut runs {
+                    let phases = pool.install(|| time_steps(solver, 0, steps))?.0;
+                    if best.is_none_or(|b| phases.iter().sum::<f64>() < b.iter().sum::<f64>()) {
+                        *best = Some(phases);
+                    }
+                }
+            }
+            for (t, _, solver, _, best) in runs {
+                let p = Point {
+                    label: v.label,
+                    threads: t,
+                    fluid: solver.particles.n_fluid,
+                    walls: solver.particles.n_wall,
+                    phases: best.expect("at least one round"),
+                    solver_bytes: solver.memory_bytes(),
+                };
                 eprintln!(
                     "bench scaling: {} fluid + {} walls, {}, {t} thread(s): {:.2} ms/step, {:.2} M fluid particle-steps/s",
                     p.fluid,
@@ -210,15 +227,17 @@ fn report(
     )?;
     let md = format!(
         "# bench scaling: {}\n\nMachine: {}; N = {}; {} warm-up + at least {} timed steps and \
-         at least {:.0} s of stepping per point; phase shares in % of the step; solver bytes \
-         per particle: the arrays the solver holds, over fluid and wall particles.\n\n{}\n\n\
-         ## Threads\n\n{}\n",
+         at least {:.0} s of stepping per point and round; {} round(s), the thread counts of a \
+         size and method taking turns, each point the fastest of its rounds; phase shares in % \
+         of the step; solver bytes per particle: the arrays the solver holds, over fluid and \
+         wall particles.\n\n{}\n\n## Threads\n\n{}\n",
         base.name,
         machine(),
         plan.n,
         plan.warmup,
         plan.steps,
         plan.min_time,
+        plan.rounds.max(1),
         tab.markdown(),
         sp.markdown()
     );

@@ -53,6 +53,10 @@ pub struct ScalingArgs {
     /// Time each point for at least this long (s), taking more steps for small problems.
     #[arg(long, default_value_t = 3.0)]
     pub min_time: f64,
+    /// Timed rounds per point: the thread counts take turns and each keeps its fastest
+    /// round, so that a burst of load elsewhere on the machine does not skew the speed-up.
+    #[arg(long, default_value_t = 1)]
+    pub rounds: usize,
     /// Output folder.
     #[arg(long, default_value = "out/bench-scaling")]
     pub out: PathBuf,
@@ -464,8 +468,8 @@ fn scaling(a: ScalingArgs) -> i32 {
     if a.thread_counts.is_empty() || a.thread_counts.contains(&0) {
         return bad_input("--thread-counts: give thread counts ≥ 1, e.g. 1,2");
     }
-    if a.n < 2 || a.steps == 0 || !(a.min_time.is_finite() && a.min_time >= 0.0) {
-        return bad_input("--n must be ≥ 2, --steps ≥ 1 and --min-time ≥ 0 s");
+    if a.n < 2 || a.steps == 0 || a.rounds == 0 || !(a.min_time.is_finite() && a.min_time >= 0.0) {
+        return bad_input("--n must be ≥ 2, --steps ≥ 1, --rounds ≥ 1 and --min-time ≥ 0 s");
     }
     let plan = bench::scaling::ScalingPlan {
         fluid: a.fluid.clone(),
@@ -475,6 +479,7 @@ fn scaling(a: ScalingArgs) -> i32 {
         warmup: a.warmup,
         steps: a.steps,
         min_time: a.min_time,
+        rounds: a.rounds,
     };
     match bench::scaling::run(&s, &plan, &a.out) {
         Ok(md) => {

@@ -2,6 +2,7 @@
 //! around a point, found by partial selection (`select_nth_unstable_by`, never a full sort).
 //! A point's cut-off radius is the distance to the farthest of its N.
 
+use super::filter::{Candidate, Filter};
 use super::lists::CHUNK_ROWS;
 use super::lists::build_pair;
 use super::{CellGrid, KnnReport, Layout, NeighborLists};
@@ -43,7 +44,7 @@ impl DirectedLists {
 /// Per-chunk buffers kept between steps.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
-    candidates: Vec<Vec<(f32, u32)>>,
+    candidates: Vec<Vec<Candidate>>,
     reports: Vec<KnnReport>,
     cell_max: Vec<f32>,
 }
@@ -53,11 +54,12 @@ pub struct Scratch {
 /// `exact`, rows whose N-th neighbour could lie outside the scanned block are widened ring
 /// by ring until the list is provably the true N nearest. `skip_far_cells` allows the
 /// guaranteed-radius shortcut (same result, less work); without it every row selects from its
-/// whole block, as the paper does.
+/// whole block, as the paper does. `filter` holds the same positions as `pos`.
 #[allow(clippy::too_many_arguments)]
 pub fn select_nearest(
     grid: &CellGrid,
     pos: &[Vec3A],
+    filter: &Filter,
     layout: Layout,
     n: usize,
     exact: bool,
@@ -106,7 +108,7 @@ pub fn select_nearest(
                 if skip_far_cells && g.is_finite() && m > 0 && likely_within(grid, c, g, m) {
                     let g2 = g * g;
                     grid.for_each_run_within(x, c, 1, g, |a, b| {
-                        gather(grid, pos, layout, a, b, x, i, g2, cand)
+                        gather(grid, filter, layout, a, b, x, i, g2, cand)
                     });
                     if cand.len() < m {
                         cand.clear();
@@ -115,7 +117,7 @@ pub fn select_nearest(
                 let mut ring = 1;
                 if cand.is_empty() {
                     grid.for_each_run(c, 1, |a, b| {
-                        gather(grid, pos, layout, a, b, x, i, f32::INFINITY, cand)
+                        gather(grid, filter, layout, a, b, x, i, f32::INFINITY, cand)
                     });
                 }
                 let rc2 = loop {
@@ -135,13 +137,13 @@ pub fn select_nearest(
                     }
                     ring += 1;
                     grid.for_each_shell_run(c, ring, |a, b| {
-                        gather(grid, pos, layout, a, b, x, i, f32::INFINITY, cand)
+                        gather(grid, filter, layout, a, b, x, i, f32::INFINITY, cand)
                     });
                 };
                 let take = cand.len().min(m);
                 let slot = &mut idx[k * sa..k * sa + take];
-                for (s, &(_, j)) in slot.iter_mut().zip(cand[..take].iter()) {
-                    *s = j;
+                for (s, c) in slot.iter_mut().zip(cand[..take].iter()) {
+                    *s = c.j;
                 }
                 *len = take as u32;
                 let mut rc = rc2.sqrt().max(floor);
@@ -185,66 +187,38 @@ fn likely_within(grid: &CellGrid, c: [usize; 3], g: f32, m: usize) -> bool {
 
 /// Append the points of cells `a..=b` (dynamic and static) with squared distance below `r2`
 /// (all of them for `r2 = ∞`), except `skip`, as candidates.
-///
-/// Branch-free: in the guaranteed-radius shortcut about a quarter of the block's points
-/// pass, in no predictable order, so every candidate is written to spare capacity and the
-/// length advances by the test.
 #[inline]
 #[allow(clippy::too_many_arguments)]
 fn gather(
     grid: &CellGrid,
-    pos: &[Vec3A],
+    filter: &Filter,
     layout: Layout,
     a: usize,
     b: usize,
     x: Vec3A,
     skip: usize,
     r2: f32,
-    cand: &mut Vec<(f32, u32)>,
+    cand: &mut Vec<Candidate>,
 ) {
     let off = layout.static_offset;
     let r = grid.dyn_range(a, b);
-    push_nearer(pos, r.start, r.end, x, skip, r2, cand);
+    filter.nearer(r.start, r.end, x, r2, skip, cand);
     let r = grid.static_range(a, b);
-    push_nearer(pos, off + r.start, off + r.end, x, usize::MAX, r2, cand);
-}
-
-#[inline]
-fn push_nearer(
-    pos: &[Vec3A],
-    start: usize,
-    end: usize,
-    x: Vec3A,
-    skip: usize,
-    r2: f32,
-    cand: &mut Vec<(f32, u32)>,
-) {
-    cand.reserve(end - start);
-    let spare = &mut cand.spare_capacity_mut()[..end - start];
-    let mut n = 0;
-    for (k, &p) in pos[start..end].iter().enumerate() {
-        let j = start + k;
-        let d2 = (x - p).length_squared();
-        spare[n].write((d2, j as u32));
-        n += (d2 < r2 && j != skip) as usize;
-    }
-    let len = cand.len() + n;
-    // SAFETY: the first `n ≤ end − start` spare slots were written above.
-    unsafe { cand.set_len(len) };
+    filter.nearer(off + r.start, off + r.end, x, r2, usize::MAX, cand);
 }
 
 /// Partition `cand` so that its first `m` entries are the `m` nearest; return the squared
 /// distance of the farthest of them (of all candidates when there are no more than `m`).
 #[inline]
-fn select(cand: &mut [(f32, u32)], m: usize) -> f32 {
+fn select(cand: &mut [Candidate], m: usize) -> f32 {
     if m == 0 {
         return 0.0;
     }
     if cand.len() <= m {
-        return cand.iter().fold(0.0, |acc, c| acc.max(c.0));
+        return cand.iter().fold(0.0, |acc, c| acc.max(c.d2));
     }
-    cand.select_nth_unstable_by(m - 1, |p, q| p.0.total_cmp(&q.0));
-    cand[m - 1].0
+    cand.select_nth_unstable_by(m - 1, |p, q| p.d2.total_cmp(&q.d2));
+    cand[m - 1].d2
 }
 
 /// Fill `fluid` and `walls` with the symmetric interaction sets
@@ -257,6 +231,7 @@ fn select(cand: &mut [(f32, u32)], m: usize) -> f32 {
 pub fn union_lists(
     grid: &CellGrid,
     pos: &[Vec3A],
+    filter: &Filter,
     layout: Layout,
     cutoff: &[f32],
     rings: usize,
@@ -298,18 +273,9 @@ pub fn union_lists(
         let c = grid.coords_clamped(x);
         let mut scan = |a: usize, b: usize| {
             let r = grid.dyn_range(a, b);
-            push_union(pos, cutoff, r.start, r.end, x, ci, i, out);
+            filter.within_either(cutoff, r.start, r.end, x, ci, i, out);
             let r = grid.static_range(a, b);
-            push_union(
-                pos,
-                cutoff,
-                off + r.start,
-                off + r.end,
-                x,
-                ci,
-                usize::MAX,
-                out_w,
-            );
+            filter.within_either(cutoff, off + r.start, off + r.end, x, ci, usize::MAX, out_w);
         };
         if skip_far_cells {
             let reach2 = |id: usize| {
@@ -321,24 +287,4 @@ pub fn union_lists(
             grid.for_each_run(c, rings, &mut scan);
         }
     });
-}
-
-#[inline]
-#[allow(clippy::too_many_arguments)]
-fn push_union(
-    pos: &[Vec3A],
-    cutoff: &[f32],
-    start: usize,
-    end: usize,
-    x: Vec3A,
-    ci: f32,
-    skip: usize,
-    out: &mut Vec<u32>,
-) {
-    for j in start..end {
-        let m = ci.max(cutoff[j]);
-        if (x - pos[j]).length_squared() < m * m && j != skip {
-            out.push(j as u32);
-        }
-    }
 }

@@ -13,6 +13,7 @@
 
 pub mod brute;
 pub mod cloud;
+pub mod filter;
 pub mod grid;
 pub mod knn;
 pub mod lists;
@@ -152,6 +153,9 @@ pub struct NeighborSearch {
     /// knn row selects from its whole block, as the paper ran both methods, so that its
     /// Figs. 6–7 can be timed as it ran them (`Skips::far_cells`, `--no-skip`).
     pub skip_far_cells: bool,
+    /// The candidate filter: a structure-of-arrays copy of the positions, refreshed at each
+    /// search, and the implementation (AVX-512 or scalar) of the distance tests.
+    pub filter: filter::Filter,
     knn_scratch: knn::Scratch,
 }
 
@@ -170,6 +174,7 @@ impl NeighborSearch {
             directed: knn::DirectedLists::default(),
             report: KnnReport::default(),
             skip_far_cells: true,
+            filter: filter::Filter::default(),
             knn_scratch: knn::Scratch::default(),
         }
     }
@@ -186,6 +191,7 @@ impl NeighborSearch {
     /// [`NeighborSettings::static_cutoff`].
     pub fn find(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) {
         let n_dyn = layout.n_dynamic;
+        self.filter.load(pos);
         match self.settings.method {
             Method::Rcut => {
                 let rcut = self.settings.rcut;
@@ -195,6 +201,7 @@ impl NeighborSearch {
                 rcut::fixed_radius(
                     &self.grid,
                     pos,
+                    &self.filter,
                     layout,
                     rcut,
                     rings,
@@ -204,7 +211,7 @@ impl NeighborSearch {
                 );
             }
             Method::Knn => {
-                self.find_nearest(pos, layout, cutoff);
+                self.select_nearest(pos, layout, cutoff);
                 let static_cut = if layout.n_static > 0 {
                     cutoff[layout.static_offset]
                 } else {
@@ -214,6 +221,7 @@ impl NeighborSearch {
                 knn::union_lists(
                     &self.grid,
                     pos,
+                    &self.filter,
                     layout,
                     cutoff,
                     rings,
@@ -231,9 +239,16 @@ impl NeighborSearch {
     /// cut-off radius into `cutoff`, without the interaction lists (for benchmarks against
     /// plain kNN searches).
     pub fn find_nearest(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) -> KnnReport {
+        self.filter.load(pos);
+        self.select_nearest(pos, layout, cutoff)
+    }
+
+    /// [`Self::find_nearest`] on the positions already in the filter.
+    fn select_nearest(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) -> KnnReport {
         self.report = knn::select_nearest(
             &self.grid,
             pos,
+            &self.filter,
             layout,
             self.settings.neighbors,
             self.settings.exact,

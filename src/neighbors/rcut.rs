@@ -1,5 +1,6 @@
 //! Constant cut-off radius (method A): j is a neighbour of i iff `r_ij < rcut`.
 
+use super::filter::Filter;
 use super::lists::build_pair;
 use super::{CellGrid, Layout, NeighborLists};
 use glam::Vec3A;
@@ -9,11 +10,12 @@ use glam::Vec3A;
 /// `rings` of the point's cell (27 cells when `rings == 1`). With `skip_far_cells` the rows
 /// of cells are trimmed to the cells nearer than `rcut` (29% fewer candidates at `L = rcut`);
 /// without, every cell of the block is scanned, as the paper does. Lists are symmetric and
-/// the same either way.
+/// the same either way. `filter` holds the same positions as `pos`.
 #[allow(clippy::too_many_arguments)]
 pub fn fixed_radius(
     grid: &CellGrid,
     pos: &[Vec3A],
+    filter: &Filter,
     layout: Layout,
     rcut: f32,
     rings: usize,
@@ -28,17 +30,9 @@ pub fn fixed_radius(
         let c = grid.coords_clamped(x);
         let scan = |a: usize, b: usize| {
             let range = grid.dyn_range(a, b);
-            push_within(pos, range.start, range.end, x, r2, i, out);
+            filter.within(range.start, range.end, x, r2, i, out);
             let range = grid.static_range(a, b);
-            push_within(
-                pos,
-                off + range.start,
-                off + range.end,
-                x,
-                r2,
-                usize::MAX,
-                out_w,
-            );
+            filter.within(off + range.start, off + range.end, x, r2, usize::MAX, out_w);
         };
         // The paper's search takes the plain block visit: through the trimmed visitor with
         // an infinite reach it would pay for gap tests that skip nothing.
@@ -48,22 +42,4 @@ pub fn fixed_radius(
             grid.for_each_run(c, rings, scan);
         }
     });
-}
-
-#[inline]
-fn push_within(
-    pos: &[Vec3A],
-    start: usize,
-    end: usize,
-    x: Vec3A,
-    r2: f32,
-    skip: usize,
-    out: &mut Vec<u32>,
-) {
-    for (k, &p) in pos[start..end].iter().enumerate() {
-        let j = start + k;
-        if (x - p).length_squared() < r2 && j != skip {
-            out.push(j as u32);
-        }
-    }
 }

@@ -685,6 +685,7 @@ impl Solver {
             + self.search.walls.bytes()
             + self.search.wall_lists.bytes()
             + self.search.directed.bytes()
+            + self.search.filter.bytes()
             + self.scratch.cache.bytes()
             + self.scratch.packed.bytes()
     }
@@ -695,5 +696,8 @@ fn permute<T: Copy + Send + Sync>(data: &mut [T], perm: &[u32], scratch: &mut Ve
     debug_assert_eq!(data.len(), perm.len());
     scratch.clear();
     scratch.par_extend(perm.par_iter().map(|&k| data[k as usize]));
-    data.copy_from_slice(scratch);
+    // The copy back in parallel too: it moves as many bytes as the gather.
+    data.par_chunks_mut(1 << 14)
+        .zip(scratch.par_chunks(1 << 14))
+        .for_each(|(d, s)| d.copy_from_slice(s));
 }

@@ -10,11 +10,13 @@
 //! Cases: `rcut` (`SphlabRcut::run`), `knn` (`SphlabKnnNearest::run`, exact), `union`
 //! (`SphlabKnnUnion` at the given cell factor). Options: `--side` (lattice edge, default 50 =
 //! 125k points), `--threads` (2), `--reps` (30), `--radius` (rcut in spacings, 2.0), `--n`
-//! (35), `--cell-factor` (1.0), `--paper` (scan every cell, as the paper does). Prints the
+//! (35), `--cell-factor` (1.0), `--paper` (scan every cell, as the paper does), `--scalar`
+//! (the scalar candidate filter instead of the CPU's vector one). Prints the
 //! best and the mean time of `reps` runs after one untimed run, and a checksum of the result
 //! (pairs or distance sum) so that two builds can be seen to agree.
 
 use sphlab::neighbors::cloud::CloudSearch;
+use sphlab::neighbors::filter::Simd;
 use sphlab::neighbors::{Method, NeighborSettings};
 use sphlab_peers::{Cloud, SphlabKnnNearest, SphlabKnnUnion, SphlabRcut};
 use std::process;
@@ -29,13 +31,14 @@ struct Opts {
     n: usize,
     cell_factor: f32,
     paper: bool,
+    scalar: bool,
 }
 
 fn parse() -> Result<Opts, String> {
     let mut args = std::env::args().skip(1);
     let case = args
         .next()
-        .ok_or("usage: best_of rcut|knn|union [--side K] [--threads T] [--reps R] [--radius D] [--n N] [--cell-factor F] [--paper]")?;
+        .ok_or("usage: best_of rcut|knn|union [--side K] [--threads T] [--reps R] [--radius D] [--n N] [--cell-factor F] [--paper] [--scalar]")?;
     if !matches!(case.as_str(), "rcut" | "knn" | "union") {
         return Err(format!("unknown case `{case}`: use rcut, knn or union"));
     }
@@ -48,10 +51,15 @@ fn parse() -> Result<Opts, String> {
         n: 35,
         cell_factor: 1.0,
         paper: false,
+        scalar: false,
     };
     while let Some(flag) = args.next() {
         if flag == "--paper" {
             o.paper = true;
+            continue;
+        }
+        if flag == "--scalar" {
+            o.scalar = true;
             continue;
         }
         let value = args.next().ok_or(format!("{flag} needs a value"))?;
@@ -105,16 +113,23 @@ fn main() {
         .num_threads(o.threads)
         .build()
         .expect("thread pool");
+    let simd = if o.scalar {
+        Simd::Scalar
+    } else {
+        Simd::detect()
+    };
     let (best, mean, check) = pool.install(|| match o.case.as_str() {
         "rcut" => {
             let mut s = SphlabRcut::new(o.radius * cloud.spacing, o.cell_factor, pv);
             s.search.search.skip_far_cells = !o.paper;
+            s.search.search.filter.set_simd(simd);
             let (b, m, pairs) = time(o.reps, || s.run(pts));
             (b, m, format!("{pairs} pairs"))
         }
         "knn" => {
             let mut s = SphlabKnnNearest::with_cell_factor(o.n, o.cell_factor, pv);
             s.search.search.skip_far_cells = !o.paper;
+            s.search.search.filter.set_simd(simd);
             let (b, m, _) = time(o.reps, || s.run(pts));
             (b, m, format!("distance sum {:.6e}", s.distance_sum()))
         }
@@ -130,16 +145,18 @@ fn main() {
                 search: CloudSearch::new(settings, pv),
             };
             s.search.search.skip_far_cells = !o.paper;
+            s.search.search.filter.set_simd(simd);
             let (b, m, pairs) = time(o.reps, || s.run(pts));
             (b, m, format!("{pairs} pairs"))
         }
     });
     println!(
-        "{} {}³ points, {} thread(s){}: best {:.2} ms, mean {:.2} ms over {} runs; {check}",
+        "{} {}³ points, {} thread(s){}, {} filter: best {:.2} ms, mean {:.2} ms over {} runs; {check}",
         o.case,
         o.side,
         o.threads,
         if o.paper { ", paper's search" } else { "" },
+        simd.available().name(),
         best * 1e3,
         mean * 1e3,
         o.reps
