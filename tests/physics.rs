@@ -255,7 +255,16 @@ fn skips_do_not_change_the_results() {
         let mut on = Solver::from_scenario(&s);
         let mut off = Solver::from_scenario(&s);
         off.skips = sphlab::solver::Skips::NONE;
-        for _ in 0..40 {
+        for k in 0..40 {
+            if k == 20 {
+                // A new cell edge half-way re-bins the walls: the search must then use
+                // their new cell order (the skip keeps the walls' copy between binnings).
+                for sv in [&mut on, &mut off] {
+                    let mut ns = sv.search.settings;
+                    ns.cell_factor *= 1.3;
+                    sv.set_neighbors(ns);
+                }
+            }
             on.step().unwrap();
             off.step().unwrap();
         }

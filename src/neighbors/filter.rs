@@ -9,6 +9,7 @@
 //! exactly what glam's `Vec3A::length_squared` computes, so the lists are bitwise the same
 //! whichever runs (and the same as the brute-force references in [`super::brute`]).
 
+use super::Layout;
 use glam::Vec3A;
 use rayon::prelude::*;
 
@@ -67,6 +68,8 @@ pub struct Filter {
     y: Vec<f32>,
     z: Vec<f32>,
     simd: Simd,
+    /// The static group held: (grid static epoch, offset, count).
+    statics: Option<(u64, usize, usize)>,
 }
 
 impl Default for Filter {
@@ -76,6 +79,7 @@ impl Default for Filter {
             y: Vec::new(),
             z: Vec::new(),
             simd: Simd::detect(),
+            statics: None,
         }
     }
 }
@@ -92,17 +96,31 @@ impl Filter {
         self.simd = simd.available();
     }
 
-    /// Copy `pos` (indexed as the searches index it) into the coordinate arrays.
-    pub fn load(&mut self, pos: &[Vec3A]) {
-        const CHUNK: usize = 8192;
+    /// Copy the points of `layout` from `pos` (indexed as the searches index it) into the
+    /// coordinate arrays: the dynamic group every time, the static group only when the grid
+    /// has binned it again since the last copy (`static_epoch`, [`super::CellGrid::static_epoch`]),
+    /// since walls do not move and outnumber the fluid in the tank scenes.
+    pub fn load(&mut self, pos: &[Vec3A], layout: Layout, static_epoch: u64) {
         for v in [&mut self.x, &mut self.y, &mut self.z] {
             v.resize(pos.len(), 0.0);
         }
-        self.x
+        self.copy(pos, 0..layout.n_dynamic);
+        let statics = (static_epoch, layout.static_offset, layout.n_static);
+        if self.statics != Some(statics) {
+            let s = layout.static_offset;
+            self.copy(pos, s..s + layout.n_static);
+            self.statics = Some(statics);
+        }
+    }
+
+    fn copy(&mut self, pos: &[Vec3A], range: std::ops::Range<usize>) {
+        const CHUNK: usize = 8192;
+        let r = range;
+        self.x[r.clone()]
             .par_chunks_mut(CHUNK)
-            .zip(self.y.par_chunks_mut(CHUNK))
-            .zip(self.z.par_chunks_mut(CHUNK))
-            .zip(pos.par_chunks(CHUNK))
+            .zip(self.y[r.clone()].par_chunks_mut(CHUNK))
+            .zip(self.z[r.clone()].par_chunks_mut(CHUNK))
+            .zip(pos[r].par_chunks(CHUNK))
             .for_each(|(((x, y), z), p)| {
                 for (k, p) in p.iter().enumerate() {
                     x[k] = p.x;
@@ -447,7 +465,12 @@ mod tests {
         for simd in [Simd::Scalar, Simd::detect()] {
             let mut f = Filter::default();
             f.set_simd(simd);
-            f.load(&pos);
+            let layout = Layout {
+                n_dynamic: pos.len(),
+                static_offset: pos.len(),
+                n_static: 0,
+            };
+            f.load(&pos, layout, 0);
             filters.push(f);
         }
         for trial in 0..200 {

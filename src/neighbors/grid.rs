@@ -32,6 +32,9 @@ pub struct CellGrid {
     cell_ids: Vec<u32>,
     /// Scratch: running bucket cursors of the counting sort.
     cursor: Vec<u32>,
+    /// Counts the binnings of the static group (and the reshapes that void them), so that
+    /// copies of the static points know when they are stale.
+    static_epoch: u64,
 }
 
 impl CellGrid {
@@ -46,6 +49,7 @@ impl CellGrid {
             static_start: Vec::new(),
             cell_ids: Vec::new(),
             cursor: Vec::new(),
+            static_epoch: 0,
         };
         grid.reshape(lo, hi, cell);
         grid
@@ -64,6 +68,13 @@ impl CellGrid {
         self.dyn_start.resize(n + 1, 0);
         self.static_start.clear();
         self.static_start.resize(n + 1, 0);
+        self.static_epoch += 1;
+    }
+
+    /// Changes whenever the static group is binned again (or the grid reshaped), i.e. whenever
+    /// the cell order of the static points may have changed.
+    pub fn static_epoch(&self) -> u64 {
+        self.static_epoch
     }
 
     /// Cell edge `L`.
@@ -168,7 +179,10 @@ impl CellGrid {
             });
         let start = match group {
             Group::Dynamic => &mut self.dyn_start,
-            Group::Static => &mut self.static_start,
+            Group::Static => {
+                self.static_epoch += 1;
+                &mut self.static_start
+            }
         };
         // One bucket per cell plus one for "outside": start has num_cells + 2 entries.
         start.iter_mut().for_each(|s| *s = 0);

@@ -153,8 +153,9 @@ pub struct NeighborSearch {
     /// knn row selects from its whole block, as the paper ran both methods, so that its
     /// Figs. 6–7 can be timed as it ran them (`Skips::far_cells`, `--no-skip`).
     pub skip_far_cells: bool,
-    /// The candidate filter: a structure-of-arrays copy of the positions, refreshed at each
-    /// search, and the implementation (AVX-512 or scalar) of the distance tests.
+    /// The candidate filter: a structure-of-arrays copy of the positions (the dynamic group
+    /// refreshed at each search, the static one when re-binned), and the implementation
+    /// (AVX-512 or scalar) of the distance tests.
     pub filter: filter::Filter,
     knn_scratch: knn::Scratch,
 }
@@ -191,7 +192,7 @@ impl NeighborSearch {
     /// [`NeighborSettings::static_cutoff`].
     pub fn find(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) {
         let n_dyn = layout.n_dynamic;
-        self.filter.load(pos);
+        self.filter.load(pos, layout, self.grid.static_epoch());
         match self.settings.method {
             Method::Rcut => {
                 let rcut = self.settings.rcut;
@@ -239,7 +240,7 @@ impl NeighborSearch {
     /// cut-off radius into `cutoff`, without the interaction lists (for benchmarks against
     /// plain kNN searches).
     pub fn find_nearest(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) -> KnnReport {
-        self.filter.load(pos);
+        self.filter.load(pos, layout, self.grid.static_epoch());
         self.select_nearest(pos, layout, cutoff)
     }
 
