@@ -158,7 +158,7 @@ impl Filter {
         #[cfg(target_arch = "x86_64")]
         if self.simd == Simd::Avx512 {
             // SAFETY: Avx512 is only set when the CPU has AVX-512F; the range is checked.
-            unsafe { avx512::within(self, start, end, x, r2, skip, out) };
+            unsafe { avx512::within::<false>(self, &[], start, end, x, r2, skip, out) };
             return;
         }
         for j in start..end {
@@ -186,7 +186,7 @@ impl Filter {
         #[cfg(target_arch = "x86_64")]
         if self.simd == Simd::Avx512 {
             // SAFETY: as in `within`; `cutoff` covers the range.
-            unsafe { avx512::within_either(self, cutoff, start, end, x, ci, skip, out) };
+            unsafe { avx512::within::<true>(self, cutoff, start, end, x, ci, skip, out) };
             return;
         }
         for (j, &cj) in cutoff.iter().enumerate().take(end).skip(start) {
@@ -300,59 +300,22 @@ mod avx512 {
         )
     }
 
+    /// Append every `j` in `start..end`, except `skip`, whose squared distance is below `r`
+    /// (already squared: the rcut test) or, with `EITHER`, below `max(r, cutoff[j])²` (the
+    /// knn union test).
+    ///
     /// # Safety
-    /// The CPU has AVX-512F; `start <= end <= f.x.len()`.
-    #[target_feature(enable = "avx512f")]
-    pub unsafe fn within(
-        f: &Filter,
-        start: usize,
-        end: usize,
-        x: Vec3A,
-        r2: f32,
-        skip: usize,
-        out: &mut Vec<u32>,
-    ) {
-        out.reserve(end - start);
-        let base = out.len();
-        let (vx, vy, vz) = (
-            _mm512_set1_ps(x.x),
-            _mm512_set1_ps(x.y),
-            _mm512_set1_ps(x.z),
-        );
-        let vr2 = _mm512_set1_ps(r2);
-        let mut n = 0;
-        let mut j = start;
-        while j < end {
-            let m = lanes(j, end);
-            // SAFETY: the lanes of `m` lie in `start..end`; the compress-store writes
-            // `popcnt(hit) ≤ end − j` slots, within the reserved capacity.
-            unsafe {
-                let d2 = dist2(f, j, m, vx, vy, vz);
-                let hit = without(_mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(m, d2, vr2), j, skip);
-                _mm512_mask_compressstoreu_epi32(
-                    out.as_mut_ptr().add(base + n).cast(),
-                    hit,
-                    iota(j),
-                );
-                n += hit.count_ones() as usize;
-            }
-            j += 16;
-        }
-        // SAFETY: the first `n` slots past `base` were written.
-        unsafe { out.set_len(base + n) };
-    }
-
-    /// # Safety
-    /// As [`within`]; `end <= cutoff.len()`.
+    /// The CPU has AVX-512F; `start <= end <= f.x.len()`, and with `EITHER`
+    /// `end <= cutoff.len()`.
     #[target_feature(enable = "avx512f")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn within_either(
+    pub unsafe fn within<const EITHER: bool>(
         f: &Filter,
         cutoff: &[f32],
         start: usize,
         end: usize,
         x: Vec3A,
-        ci: f32,
+        r: f32,
         skip: usize,
         out: &mut Vec<u32>,
     ) {
@@ -363,18 +326,24 @@ mod avx512 {
             _mm512_set1_ps(x.y),
             _mm512_set1_ps(x.z),
         );
-        let vci = _mm512_set1_ps(ci);
+        let vr = _mm512_set1_ps(r);
         let mut n = 0;
         let mut j = start;
         while j < end {
             let m = lanes(j, end);
-            // SAFETY: as in `within`.
+            // SAFETY: the lanes of `m` lie in `start..end` (and in `cutoff` with `EITHER`);
+            // the compress-store writes `popcnt(hit) ≤ end − j` slots, within the reserved
+            // capacity.
             unsafe {
                 let d2 = dist2(f, j, m, vx, vy, vz);
-                // max(cutoff_j, ci): the second operand wins on NaN, as `f32::max(ci, c_j)`
-                // keeps ci when c_j is NaN.
-                let r = _mm512_max_ps(_mm512_maskz_loadu_ps(m, cutoff.as_ptr().add(j)), vci);
-                let r2 = _mm512_mul_ps(r, r);
+                let r2 = if EITHER {
+                    // max(cutoff_j, ci): the second operand wins on NaN, as
+                    // `f32::max(ci, c_j)` keeps ci when c_j is NaN.
+                    let c = _mm512_max_ps(_mm512_maskz_loadu_ps(m, cutoff.as_ptr().add(j)), vr);
+                    _mm512_mul_ps(c, c)
+                } else {
+                    vr
+                };
                 let hit = without(_mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(m, d2, r2), j, skip);
                 _mm512_mask_compressstoreu_epi32(
                     out.as_mut_ptr().add(base + n).cast(),
@@ -390,7 +359,7 @@ mod avx512 {
     }
 
     /// # Safety
-    /// As [`within`].
+    /// As [`within`] without `EITHER`.
     #[target_feature(enable = "avx512f")]
     pub unsafe fn nearer(
         f: &Filter,
