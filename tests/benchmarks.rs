@@ -136,3 +136,40 @@ fn reduced_stability_map() {
     assert!(md.contains("Largest stable CFL"));
     assert!(dir.path().join("stress.csv").exists());
 }
+
+/// `bench scaling` with rounds: both thread counts are measured, the report says how many
+/// rounds ran, and every point has a positive step time and speed-up.
+#[test]
+fn scaling_with_rounds_reports_every_thread_count() {
+    use sphlab::bench::scaling;
+    let s = scenario::load(
+        Path::new("scenarios/dam_break.toml"),
+        &["spacing=0.02".into()],
+    )
+    .unwrap();
+    let plan = scaling::ScalingPlan {
+        fluid: vec![300],
+        variants: PAPER_VARIANTS[..1].to_vec(),
+        threads: vec![1, 2],
+        n: 35,
+        warmup: 1,
+        steps: 2,
+        min_time: 0.0,
+        rounds: 2,
+    };
+    let out = tempfile::tempdir().unwrap();
+    let md = scaling::run(&s, &plan, out.path()).unwrap();
+    assert!(md.contains("2 round(s)"), "{md}");
+    let threads = std::fs::read_to_string(out.path().join("threads.md")).unwrap();
+    let rows: Vec<&str> = threads.lines().filter(|l| l.contains("| A |")).collect();
+    assert_eq!(rows.len(), 1, "{threads}");
+    let speedup: f64 = rows[0]
+        .trim_end_matches('|')
+        .rsplit('|')
+        .next()
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(speedup > 0.0 && speedup.is_finite(), "{threads}");
+}

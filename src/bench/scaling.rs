@@ -64,6 +64,17 @@ impl Point {
     }
 }
 
+/// One thread count of a (size, method) while its rounds run.
+struct Run {
+    threads: usize,
+    pool: rayon::ThreadPool,
+    solver: Solver,
+    /// Seconds per step of the probe run.
+    probe_step: f64,
+    /// Per-step phase times of the fastest round so far.
+    best: Option<[f64; 5]>,
+}
+
 /// Read a `/proc/self/status` field in kB.
 fn status_kb(key: &str) -> Option<usize> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -94,37 +105,45 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
             let rcut = super::Matching::Theory.rcut_for(&s0, plan.n);
             let s = configure(&s0, v, plan.n, rcut);
             let mut runs = Vec::new();
-            for &t in &plan.threads {
+            for &threads in &plan.threads {
                 let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(t)
+                    .num_threads(threads)
                     .build()
                     .map_err(|e| e.to_string())?;
                 let mut solver = pool.install(|| Solver::from_scenario(&s));
                 // A first sample sets how many steps fill `min_time`.
                 let probe =
                     pool.install(|| time_steps(&mut solver, plan.warmup, plan.steps.min(5)))?;
-                runs.push((t, pool, solver, probe.total().max(1e-9), None::<[f64; 5]>));
+                runs.push(Run {
+                    threads,
+                    pool,
+                    solver,
+                    probe_step: probe.total().max(1e-9),
+                    best: None,
+                });
             }
             // The same steps for every thread count (those of the fastest), so that they
             // time the same states.
-            let per = runs.iter().map(|r| r.3).fold(f64::MAX, f64::min);
+            let per = runs.iter().map(|r| r.probe_step).fold(f64::MAX, f64::min);
             let steps = plan.steps.max((plan.min_time / per).ceil() as u64);
             for _ in 0..plan.rounds.max(1) {
-                for (_, pool, solver, _, best) in &mut runs {
-                    let phases = pool.install(|| time_steps(solver, 0, steps))?.0;
-                    if best.is_none_or(|b| phases.iter().sum::<f64>() < b.iter().sum::<f64>()) {
-                        *best = Some(phases);
+                for r in &mut runs {
+                    let phases = r.pool.install(|| time_steps(&mut r.solver, 0, steps))?.0;
+                    let total = |p: &[f64; 5]| p.iter().sum::<f64>();
+                    if r.best.is_none_or(|b| total(&phases) < total(&b)) {
+                        r.best = Some(phases);
                     }
                 }
             }
-            for (t, _, solver, _, best) in runs {
+            for r in runs {
+                let t = r.threads;
                 let p = Point {
                     label: v.label,
                     threads: t,
-                    fluid: solver.particles.n_fluid,
-                    walls: solver.particles.n_wall,
-                    phases: best.expect("at least one round"),
-                    solver_bytes: solver.memory_bytes(),
+                    fluid: r.solver.particles.n_fluid,
+                    walls: r.solver.particles.n_wall,
+                    phases: r.best.expect("at least one round"),
+                    solver_bytes: r.solver.memory_bytes(),
                 };
                 eprintln!(
                     "bench scaling: {} fluid + {} walls, {}, {t} thread(s): {:.2} ms/step, {:.2} M fluid particle-steps/s",
