@@ -13,6 +13,7 @@ pub mod cli;
 pub mod driver;
 pub mod logging;
 pub mod neighbors;
+pub mod par;
 pub mod report;
 pub mod scenario;
 pub mod solver;

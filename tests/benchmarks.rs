@@ -163,13 +163,13 @@ fn scaling_with_rounds_reports_every_thread_count() {
     let threads = std::fs::read_to_string(out.path().join("threads.md")).unwrap();
     let rows: Vec<&str> = threads.lines().filter(|l| l.contains("| A |")).collect();
     assert_eq!(rows.len(), 1, "{threads}");
-    let speedup: f64 = rows[0]
-        .trim_end_matches('|')
-        .rsplit('|')
-        .next()
-        .unwrap()
-        .trim()
-        .parse()
-        .unwrap();
-    assert!(speedup > 0.0 && speedup.is_finite(), "{threads}");
+    // fluid, method, 1-thread and 2-thread ms, speed-up, then one speed-up per phase.
+    let cells: Vec<f64> = rows[0]
+        .trim_matches('|')
+        .split('|')
+        .skip(2)
+        .map(|c| c.trim().parse().unwrap())
+        .collect();
+    assert_eq!(cells.len(), 3 + 5, "{threads}");
+    assert!(cells.iter().all(|x| *x > 0.0 && x.is_finite()), "{threads}");
 }

@@ -145,12 +145,18 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     phases: r.best.expect("at least one round"),
                     solver_bytes: r.solver.memory_bytes(),
                 };
+                let phase_ms: Vec<String> = PHASE_NAMES
+                    .iter()
+                    .zip(&p.phases)
+                    .map(|(n, x)| format!("{n} {:.3}", 1e3 * x))
+                    .collect();
                 eprintln!(
-                    "bench scaling: {} fluid + {} walls, {}, {t} thread(s): {:.2} ms/step, {:.2} M fluid particle-steps/s",
+                    "bench scaling: {} fluid + {} walls, {}, {t} thread(s): {:.2} ms/step ({} ms), {:.2} M fluid particle-steps/s",
                     p.fluid,
                     p.walls,
                     v.label,
                     1e3 * p.step(),
+                    phase_ms.join(", "),
                     1e-6 * p.throughput()
                 );
                 points.push(p);
@@ -199,25 +205,31 @@ fn report(
     tab.write(out, "scaling").map_err(io)?;
     // Thread speed-up, where both 1 and the largest thread count were measured.
     let tmax = plan.threads.iter().copied().max().unwrap_or(1);
-    let mut sp = Table::new(&[
-        "fluid",
-        "method",
-        "1 thread ms/step",
-        &format!("{tmax} threads ms/step"),
-        "speed-up",
-    ]);
+    let tn = format!("{tmax} threads ms/step");
+    let mut sp_header = vec!["fluid", "method", "1 thread ms/step", &tn, "speed-up"];
+    // Per phase, to show which part of the step does not scale.
+    let phase_cols: Vec<String> = PHASE_NAMES.iter().map(|p| format!("{p} ×")).collect();
+    sp_header.extend(phase_cols.iter().map(|s| s.as_str()));
+    let mut sp = Table::new(&sp_header);
     for p1 in pts.iter().filter(|p| p.threads == 1) {
         if let Some(pn) = pts
             .iter()
             .find(|p| p.threads == tmax && p.label == p1.label && p.fluid == p1.fluid && tmax > 1)
         {
-            sp.row(vec![
+            let mut row = vec![
                 p1.fluid.to_string(),
                 p1.label.to_string(),
                 format!("{:.2}", 1e3 * p1.step()),
                 format!("{:.2}", 1e3 * pn.step()),
                 format!("{:.2}", p1.step() / pn.step()),
-            ]);
+            ];
+            row.extend(
+                p1.phases
+                    .iter()
+                    .zip(&pn.phases)
+                    .map(|(a, b)| format!("{:.2}", a / b.max(1e-12))),
+            );
+            sp.row(row);
         }
     }
     sp.write(out, "threads").map_err(io)?;

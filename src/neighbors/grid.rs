@@ -6,6 +6,7 @@
 //! contiguous run. Two groups of points share the grid: *dynamic* points (fluid), re-sorted
 //! every step, and *static* points (walls), sorted once whenever the grid changes.
 
+use crate::par;
 use glam::Vec3A;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -30,8 +31,14 @@ pub struct CellGrid {
     static_start: Vec<u32>,
     /// Scratch for the counting sort (cell id of each point), reused every step.
     cell_ids: Vec<u32>,
-    /// Scratch: running bucket cursors of the counting sort.
-    cursor: Vec<u32>,
+    /// Scratch: each point's provisional rank in its cell.
+    rank: Vec<u32>,
+    /// Scratch: per-cell counters of the counting sort.
+    counters: par::Counters,
+    /// Scratch: sums of blocks of cells for the scan.
+    block_sums: Vec<u32>,
+    /// Scratch: the cell of each slot of the sorted order.
+    key: Vec<u32>,
     /// Counts the binnings of the static group (and the reshapes that void them), so that
     /// copies of the static points know when they are stale.
     static_epoch: u64,
@@ -48,7 +55,10 @@ impl CellGrid {
             dyn_start: Vec::new(),
             static_start: Vec::new(),
             cell_ids: Vec::new(),
-            cursor: Vec::new(),
+            rank: Vec::new(),
+            counters: par::Counters::default(),
+            block_sums: Vec::new(),
+            key: Vec::new(),
             static_epoch: 0,
         };
         grid.reshape(lo, hi, cell);
@@ -69,6 +79,17 @@ impl CellGrid {
         self.static_start.clear();
         self.static_start.resize(n + 1, 0);
         self.static_epoch += 1;
+    }
+
+    /// Bytes held by the grid's arrays, for memory reports.
+    pub fn bytes(&self) -> usize {
+        4 * (self.dyn_start.capacity()
+            + self.static_start.capacity()
+            + self.cell_ids.capacity()
+            + self.rank.capacity()
+            + self.counters.len()
+            + self.block_sums.capacity()
+            + self.key.capacity())
     }
 
     /// Changes whenever the static group is binned again (or the grid reshaped), i.e. whenever
@@ -126,11 +147,31 @@ impl CellGrid {
         self.lo + Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) * self.cell
     }
 
-    #[inline]
+    /// Linear id of the cell holding `p`, or [`OUTSIDE`]; [`CellGrid::coords`] without
+    /// the saturating float-to-integer conversions, because the sorts call it for every
+    /// point of every step.
+    #[inline(always)]
     fn cell_id_of(&self, p: Vec3A) -> u32 {
-        match self.coords(p) {
-            Some(c) => self.id(c) as u32,
-            None => OUTSIDE,
+        let f = (p - self.lo) * self.inv_cell;
+        // Rejects NaN too.
+        if !f.cmpge(Vec3A::ZERO).all() {
+            return OUTSIDE;
+        }
+        let [nx, ny, nz] = self.dims;
+        // Clamped to the grid's (small) extent, so the conversion below is in range.
+        let f = f.min(Vec3A::new(nx as f32, ny as f32, nz as f32));
+        // SAFETY: each lane is finite, at least 0 and at most the dimension (< 2^32).
+        let [x, y, z] = unsafe {
+            [
+                f.x.to_int_unchecked::<u32>() as usize,
+                f.y.to_int_unchecked::<u32>() as usize,
+                f.z.to_int_unchecked::<u32>() as usize,
+            ]
+        };
+        if x < nx && y < ny && z < nz {
+            (x + nx * (y + ny * z)) as u32
+        } else {
+            OUTSIDE
         }
     }
 
@@ -161,22 +202,43 @@ impl CellGrid {
         perm: &mut Vec<u32>,
         keep_outside: bool,
     ) -> usize {
+        // One bucket per cell plus one for "outside", the last.
         let outside = self.num_cells() as u32;
         let mut ids = std::mem::take(&mut self.cell_ids);
+        let mut rank = std::mem::take(&mut self.rank);
         ids.resize(pos.len(), 0);
-        ids.par_iter_mut()
-            .zip(pos.par_iter())
-            .with_min_len(4096)
-            .for_each(|(id, &p)| {
-                let c = self.cell_id_of(p);
-                *id = if c != OUTSIDE {
-                    c
-                } else if keep_outside && p.is_finite() {
-                    self.id(self.coords_clamped(p)) as u32
-                } else {
-                    outside
-                };
-            });
+        rank.resize(pos.len(), 0);
+        self.counters.fit(outside as usize + 1);
+        let bucket_of = |this: &Self, p: Vec3A| {
+            let c = this.cell_id_of(p);
+            if c != OUTSIDE {
+                c
+            } else if keep_outside && p.is_finite() {
+                this.id(this.coords_clamped(p)) as u32
+            } else {
+                outside
+            }
+        };
+        // One thread counts without atomics (about 1.4 times faster alone), and its ranks
+        // are in point order, so the scatter needs no fix-up; the output is the same.
+        let serial = rayon::current_num_threads() == 1;
+        if serial {
+            for ((id, r), &p) in ids.iter_mut().zip(rank.iter_mut()).zip(pos) {
+                *id = bucket_of(self, p);
+                *r = self.counters.bump_mut(*id as usize);
+            }
+        } else {
+            let (this, counters) = (&*self, &self.counters);
+            ids.par_chunks_mut(par::POINT_BLOCK)
+                .zip(rank.par_chunks_mut(par::POINT_BLOCK))
+                .zip(pos.par_chunks(par::POINT_BLOCK))
+                .for_each(|((ids, rank), pos)| {
+                    for ((id, r), &p) in ids.iter_mut().zip(rank.iter_mut()).zip(pos) {
+                        *id = bucket_of(this, p);
+                        *r = counters.bump(*id as usize);
+                    }
+                });
+        }
         let start = match group {
             Group::Dynamic => &mut self.dyn_start,
             Group::Static => {
@@ -184,25 +246,12 @@ impl CellGrid {
                 &mut self.static_start
             }
         };
-        // One bucket per cell plus one for "outside": start has num_cells + 2 entries.
-        start.iter_mut().for_each(|s| *s = 0);
-        for &c in &ids {
-            start[c as usize + 1] += 1;
-        }
-        for k in 1..start.len() {
-            start[k] += start[k - 1];
-        }
-        // Stable scatter with a running cursor per bucket, so the order is deterministic.
-        self.cursor.clear();
-        self.cursor.extend_from_slice(&start[..start.len() - 1]);
+        self.counters.take_scan(start, &mut self.block_sums);
         perm.resize(pos.len(), 0);
-        for (i, &c) in ids.iter().enumerate() {
-            let slot = &mut self.cursor[c as usize];
-            perm[*slot as usize] = i as u32;
-            *slot += 1;
-        }
+        par::scatter_stable(&ids, &rank, start, perm, &mut self.key, serial);
         let inside = start[outside as usize] as usize;
         self.cell_ids = ids;
+        self.rank = rank;
         inside
     }
 
@@ -475,6 +524,53 @@ mod tests {
         assert_eq!(perm, vec![1, 3, 0, 2]);
         assert_eq!(g.dyn_count(0), 2);
         assert_eq!(g.dyn_count(g.id([3, 3, 3])), 1);
+    }
+
+    /// The serial (one thread) and the parallel sort give the stable order by cell, with
+    /// points outside (and NaN) last, also after the points moved.
+    #[test]
+    fn sort_is_the_stable_order_on_any_thread_count() {
+        let mut s = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut pos: Vec<Vec3A> = (0..20000)
+            .map(|_| Vec3A::new(next() * 1.1 - 0.05, next(), next() * 0.5))
+            .collect();
+        pos[17] = Vec3A::NAN;
+        for round in 0..2 {
+            let mut results = Vec::new();
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let mut g = CellGrid::new(Vec3A::ZERO, Vec3A::new(1.0, 1.0, 0.5), 0.05);
+                let mut perm = Vec::new();
+                let inside = pool.install(|| g.sort_dynamic(&pos, &mut perm));
+                results.push((inside, perm, g.dyn_start.clone()));
+            }
+            let g = CellGrid::new(Vec3A::ZERO, Vec3A::new(1.0, 1.0, 0.5), 0.05);
+            let key = |i: u32| match g.cell_id_of(pos[i as usize]) {
+                OUTSIDE => u32::MAX,
+                c => c,
+            };
+            let mut want: Vec<u32> = (0..pos.len() as u32).collect();
+            want.sort_by_key(|&i| key(i));
+            let inside = want.iter().filter(|&&i| key(i) != u32::MAX).count();
+            for (got_inside, perm, _) in &results {
+                assert_eq!((*got_inside, perm), (inside, &want), "round {round}");
+            }
+            assert_eq!(results[0].2, results[1].2);
+            // Move every point a little, as a step does, starting from the sorted order.
+            pos = want.iter().map(|&i| pos[i as usize]).collect();
+            for p in &mut pos {
+                *p += Vec3A::new(next() - 0.5, next() - 0.5, next() - 0.5) * 0.02;
+            }
+        }
     }
 
     #[test]

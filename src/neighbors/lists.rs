@@ -21,6 +21,8 @@ pub struct NeighborLists {
     offsets: Vec<u32>,
     indices: Vec<u32>,
     chunks: Vec<ChunkBuf>,
+    /// Scratch: the first offset of each chunk of rows.
+    chunk_base: Vec<u32>,
 }
 
 impl NeighborLists {
@@ -58,7 +60,7 @@ impl NeighborLists {
 
     /// Bytes held by the lists (capacity), for memory reports.
     pub fn bytes(&self) -> usize {
-        4 * (self.offsets.capacity() + self.indices.capacity())
+        4 * (self.offsets.capacity() + self.indices.capacity() + self.chunk_base.capacity())
             + self
                 .chunks
                 .iter()
@@ -122,19 +124,36 @@ pub fn build_pair(
     let all = std::mem::take(&mut a.chunks);
     let chunks = &all[..n_chunks];
     for (list, second) in [(&mut *b, true), (&mut *a, false)] {
-        list.offsets.clear();
-        list.offsets.push(0);
+        // Each chunk's first offset (a serial pass over chunks, not rows), then the rows'
+        // offsets in parallel.
+        list.chunk_base.clear();
         let mut acc = 0u32;
         for buf in chunks {
-            for &n in if second {
-                &buf.second_counts
+            list.chunk_base.push(acc);
+            acc += if second {
+                buf.second.len()
             } else {
-                &buf.counts
-            } {
-                acc += n;
-                list.offsets.push(acc);
-            }
+                buf.indices.len()
+            } as u32;
         }
+        list.offsets.resize(rows + 1, 0);
+        list.offsets[0] = 0;
+        list.offsets[1..]
+            .par_chunks_mut(CHUNK_ROWS)
+            .zip(chunks.par_iter())
+            .zip(list.chunk_base.par_iter())
+            .for_each(|((out, buf), &base)| {
+                let counts = if second {
+                    &buf.second_counts
+                } else {
+                    &buf.counts
+                };
+                let mut acc = base;
+                for (o, &n) in out.iter_mut().zip(counts) {
+                    acc += n;
+                    *o = acc;
+                }
+            });
         list.indices.resize(acc as usize, 0);
     }
     scatter(&mut a.indices, chunks, false);

@@ -180,6 +180,12 @@ impl NeighborSearch {
         }
     }
 
+    /// Bytes held by the search's scratch buffers (the grid's counting sort and the walls'
+    /// transpose), for memory reports; the lists and the filter report theirs.
+    pub fn scratch_bytes(&self) -> usize {
+        self.grid.bytes() + 4 * self.wall_counts.capacity()
+    }
+
     /// Rings of cells around a point's cell that the rcut search must scan: 1 (27 cells)
     /// when `L ≥ rcut`, more for smaller cells.
     pub fn rcut_rings(&self) -> usize {

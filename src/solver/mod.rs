@@ -18,6 +18,7 @@ pub use state::Particles;
 pub use stats::StepStats;
 
 use crate::neighbors::{Layout, Method, NeighborSearch, NeighborSettings};
+use crate::par;
 use crate::scenario::Scenario;
 use crate::scenario::build::{self, Scene};
 use crate::sph::timestep::{self, StepBounds};
@@ -479,9 +480,13 @@ impl Solver {
         // lists reference.
         s.packed.fit(p.pos.len());
         s.packed.pack_xr(0..n, &p.pos, &p.rho);
-        for &w in walls {
-            let w = w as usize;
-            s.packed.xr[w] = p.pos[w].extend(p.rho[w]);
+        {
+            let xr = par::DisjointSlots::new(&mut s.packed.xr);
+            walls.par_iter().with_min_len(1024).for_each(|&w| {
+                let w = w as usize;
+                // SAFETY: the wall rows are distinct.
+                unsafe { xr.set(w, p.pos[w].extend(p.rho[w])) };
+            });
         }
         let bounds = with_pair_kernel!(params.kernel, uniform, |k| {
             match params.density {
@@ -535,12 +540,26 @@ impl Solver {
                 wall_offset: p.n_fluid,
             };
             boundary::wall_pressure(k, params, fields, &search.wall_lists, walls, &mut s.walls);
-            for (&w, &(pw, rw)) in walls.iter().zip(&s.walls) {
-                let w = w as usize;
-                p.pressure[w] = pw;
-                p.rho[w] = rw;
-                s.packed.xr[w].w = rw;
-                s.packed.vp[w] = Vec3A::ZERO.extend(pw / (rw * rw));
+            {
+                let pressure = par::DisjointSlots::new(&mut p.pressure);
+                let rho = par::DisjointSlots::new(&mut p.rho);
+                let xr = par::DisjointSlots::new(&mut s.packed.xr);
+                let vp = par::DisjointSlots::new(&mut s.packed.vp);
+                walls
+                    .par_iter()
+                    .zip(s.walls.par_iter())
+                    .with_min_len(1024)
+                    .for_each(|(&w, &(pw, rw))| {
+                        let w = w as usize;
+                        // SAFETY: the wall rows are distinct, and the fluid's slots
+                        // (below them) are not touched here.
+                        unsafe {
+                            pressure.set(w, pw);
+                            rho.set(w, rw);
+                            xr.set(w, p.pos[w].extend(rw));
+                            vp.set(w, Vec3A::ZERO.extend(pw / (rw * rw)));
+                        }
+                    });
             }
             forces::fluid_forces(
                 k,
@@ -686,6 +705,7 @@ impl Solver {
             + self.search.wall_lists.bytes()
             + self.search.directed.bytes()
             + self.search.filter.bytes()
+            + self.search.scratch_bytes()
             + self.scratch.cache.bytes()
             + self.scratch.packed.bytes()
     }
@@ -695,7 +715,12 @@ impl Solver {
 fn permute<T: Copy + Send + Sync>(data: &mut [T], perm: &[u32], scratch: &mut Vec<T>) {
     debug_assert_eq!(data.len(), perm.len());
     scratch.clear();
-    scratch.par_extend(perm.par_iter().map(|&k| data[k as usize]));
+    // Blocks of 4096 at least: smaller tasks cost more to hand out than they save.
+    scratch.par_extend(
+        perm.par_iter()
+            .with_min_len(4096)
+            .map(|&k| data[k as usize]),
+    );
     // The copy back in parallel too: it moves as many bytes as the gather.
     data.par_chunks_mut(1 << 14)
         .zip(scratch.par_chunks(1 << 14))
