@@ -509,6 +509,17 @@ enum Group {
 mod tests {
     use super::*;
 
+    /// A xorshift generator of uniform numbers in [0, 1), the same sequence in every test.
+    fn uniform() -> impl FnMut() -> f32 {
+        let mut s = 0x2545_f491_4f6c_dd1d_u64;
+        move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
     #[test]
     fn counting_sort_groups_cells_and_puts_outside_last() {
         let mut g = CellGrid::new(Vec3A::ZERO, Vec3A::splat(1.0), 0.25);
@@ -530,13 +541,7 @@ mod tests {
     /// points outside (and NaN) last, also after the points moved.
     #[test]
     fn sort_is_the_stable_order_on_any_thread_count() {
-        let mut s = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut next = uniform();
         let mut pos: Vec<Vec3A> = (0..20000)
             .map(|_| Vec3A::new(next() * 1.1 - 0.05, next(), next() * 0.5))
             .collect();
@@ -593,13 +598,7 @@ mod tests {
     #[test]
     fn trimmed_visits_keep_every_cell_within_reach() {
         let g = CellGrid::new(Vec3A::ZERO, Vec3A::new(1.0, 0.8, 0.6), 0.1);
-        let mut s = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut next = uniform();
         for trial in 0..400 {
             let p = Vec3A::new(next() * 1.2 - 0.1, next() * 1.0 - 0.1, next() * 0.8 - 0.1);
             let c = g.coords_clamped(p);
