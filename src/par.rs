@@ -5,10 +5,14 @@
 //! The sorts built on them are stable, so their output does not depend on the thread
 //! count: a thread's rank within a bucket is only a provisional slot, and each bucket's
 //! slots are put back into increasing source order afterwards.
+//!
+//! And [`with_warm_workers`], which keeps a pool's workers from falling asleep between the
+//! parallel loops of one solver step.
 
 use rayon::prelude::*;
 use std::marker::PhantomData;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::time::{Duration, Instant};
 
 /// Buckets handled by one task of the scan and of the fix-up pass.
 pub const BUCKET_BLOCK: usize = 4096;
@@ -141,6 +145,60 @@ impl<'a, T> DisjointSlots<'a, T> {
     }
 }
 
+/// A warm worker that has found no work for this long gives up and returns to rayon's
+/// own idling: this bounds what a keeper can cost, and it is what frees a keeper that was
+/// stolen on top of work its `f` waits for (two calls running at once on one pool).
+pub const WARM_IDLE_LIMIT: Duration = Duration::from_millis(1);
+
+/// Run `f` (which forks parallel loops on the current pool) with the pool's other workers
+/// kept awake until it returns.
+///
+/// An idle rayon worker spins briefly, then sleeps; between two parallel loops of a step
+/// a serial stretch of some tens of µs is enough to put it to sleep, and on a virtual
+/// machine waking it takes 30–50 µs more, while the calling thread runs the next loop
+/// alone. Here each other worker instead runs a task that keeps stealing `f`'s work (and
+/// spins while there is none) until `f` is done, or until it has been idle for
+/// [`WARM_IDLE_LIMIT`]: one wake-up per call, not one per loop. The calling thread never
+/// runs such a task itself, and on one thread `f` just runs.
+pub fn with_warm_workers<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    let Some(caller) = rayon::current_thread_index() else {
+        // Not on a pool's worker (e.g. the viewer's stepping thread): move onto one of the
+        // global pool's, as its parallel loops would for each loop.
+        return rayon::scope(|_| with_warm_workers(f));
+    };
+    let threads = rayon::current_num_threads();
+    if threads < 2 {
+        return f();
+    }
+    let done = AtomicBool::new(false);
+    rayon::in_place_scope(|s| {
+        for _ in 1..threads {
+            s.spawn(|_| {
+                // A worker that pops its own keeper (e.g. while waiting in a join) would
+                // spin on top of the work it waits for: it returns at once instead.
+                if rayon::current_thread_index() == Some(caller) {
+                    return;
+                }
+                let mut idle_since = None;
+                while !done.load(Ordering::Acquire) {
+                    if rayon::yield_now() == Some(rayon::Yield::Executed) {
+                        idle_since = None;
+                        continue;
+                    }
+                    let now = Instant::now();
+                    if now - *idle_since.get_or_insert(now) > WARM_IDLE_LIMIT {
+                        return;
+                    }
+                    std::hint::spin_loop();
+                }
+            });
+        }
+        let r = f();
+        done.store(true, Ordering::Release);
+        r
+    })
+}
+
 /// The stable counting sort's scatter and fix-up: item `i` (of bucket `bucket[i]`, with the
 /// provisional rank `rank[i]` from [`Counters::bump`]) goes to `out[start[bucket] + rank]`,
 /// then every bucket's slots are sorted, so that `out` lists each bucket's items in
@@ -217,6 +275,74 @@ pub fn sort_buckets(start: &[u32], key: &[u32], out: &mut [u32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn par_sum(n: u64) -> u64 {
+        (0..n).into_par_iter().map(|k| k % 7).sum()
+    }
+
+    /// Loops with serial gaps between them, as in a step.
+    fn gappy_work() -> u64 {
+        (0..20)
+            .map(|k| {
+                std::thread::sleep(Duration::from_micros(200 * (k % 3)));
+                par_sum(20_000)
+            })
+            .sum()
+    }
+
+    #[test]
+    fn warm_workers_give_the_result_of_f_anywhere() {
+        let want: u64 = 20 * (0..20_000u64).map(|k| k % 7).sum::<u64>();
+        // Outside any pool (the global one is used), and on pools of 1 to 3 threads.
+        assert_eq!(with_warm_workers(gappy_work), want);
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            assert_eq!(pool.install(|| with_warm_workers(gappy_work)), want);
+            // Nested, and from inside a parallel loop.
+            let nested = pool.install(|| with_warm_workers(|| with_warm_workers(gappy_work)));
+            assert_eq!(nested, want);
+            let inner: Vec<u64> = pool.install(|| {
+                (0..4)
+                    .into_par_iter()
+                    .map(|_| with_warm_workers(gappy_work))
+                    .collect()
+            });
+            assert!(inner.iter().all(|&v| v == want));
+        }
+    }
+
+    /// Two calls at once on one pool can each have a keeper stolen on top of work the
+    /// other waits for; the idle limit must free them rather than deadlock.
+    #[test]
+    fn concurrent_warm_calls_on_one_pool_finish() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .unwrap();
+            let sums = pool.install(|| {
+                (0..100)
+                    .map(|_| {
+                        let (a, b) = rayon::join(
+                            || with_warm_workers(gappy_work),
+                            || with_warm_workers(gappy_work),
+                        );
+                        a + b
+                    })
+                    .sum::<u64>()
+            });
+            let _ = tx.send(sums);
+        });
+        let want = 200 * 20 * (0..20_000u64).map(|k| k % 7).sum::<u64>();
+        let got = rx
+            .recv_timeout(Duration::from_secs(120))
+            .expect("concurrent with_warm_workers calls deadlocked");
+        assert_eq!(got, want);
+    }
 
     /// The parallel sort equals a serial stable sort by bucket, whatever the thread count.
     #[test]

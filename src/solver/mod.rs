@@ -313,8 +313,26 @@ impl Solver {
 
     /// Advance one step. On a blow-up the state is left as it was found to be broken.
     pub fn step(&mut self) -> Result<(), BlowUp> {
-        let dt = self.dt;
+        // The cost of keeping the workers warm (starting and ending the step's scope) is
+        // timed too: as moving at the start and as stats at the end.
         let t0 = Instant::now();
+        let (verdict, [t1, t2, t3, t4, t5]) = par::with_warm_workers(|| self.step_phases());
+        let t6 = Instant::now();
+        self.phases = PhaseTimes([
+            (t1 - t0 + (t5 - t4)).as_secs_f64(),
+            (t2 - t1).as_secs_f64(),
+            (t3 - t2).as_secs_f64(),
+            (t4 - t3).as_secs_f64(),
+            (t6 - t5).as_secs_f64(),
+        ]);
+        self.totals += self.phases;
+        verdict
+    }
+
+    /// The five phases; returns the verdict and the instants that end moving's first half,
+    /// collecting, neighbors, force-density and moving's second half.
+    fn step_phases(&mut self) -> (Result<(), BlowUp>, [Instant; 5]) {
+        let dt = self.dt;
         self.kick_drift(dt);
         let t1 = Instant::now();
         self.collect();
@@ -335,16 +353,7 @@ impl Solver {
         self.stats_stale = !full;
         let verdict = self.check(&worst, next);
         self.dt = next;
-        let t6 = Instant::now();
-        self.phases = PhaseTimes([
-            (t1 - t0 + (t5 - t4)).as_secs_f64(),
-            (t2 - t1).as_secs_f64(),
-            (t3 - t2).as_secs_f64(),
-            (t4 - t3).as_secs_f64(),
-            (t6 - t5).as_secs_f64(),
-        ]);
-        self.totals += self.phases;
-        verdict
+        (verdict, [t1, t2, t3, t4, t5])
     }
 
     /// moving (first half): kick velocities and densities by dt/2, drift positions by dt,
