@@ -68,14 +68,17 @@ impl Counters {
 
     /// Exclusive scan of the counts into `start` (`len + 1` entries): bucket `b` owns
     /// `start[b]..start[b + 1]`. Leaves every counter at zero for the next sort, so the
-    /// buckets are walked twice per sort, not three times.
-    pub fn take_scan(&mut self, start: &mut Vec<u32>, block_sums: &mut Vec<u32>) {
+    /// buckets are walked twice per sort, not three times. `serial` keeps it on the calling
+    /// thread.
+    pub fn take_scan(&mut self, start: &mut Vec<u32>, block_sums: &mut Vec<u32>, serial: bool) {
         let n = self.0.len();
+        let split = min_len(serial);
         start.resize(n + 1, 0);
         block_sums.clear();
         block_sums.par_extend(
             self.0
                 .par_chunks(BUCKET_BLOCK)
+                .with_min_len(split)
                 .map(|b| b.iter().map(|c| c.load(Ordering::Relaxed)).sum::<u32>()),
         );
         let mut acc = 0;
@@ -89,6 +92,7 @@ impl Counters {
             .par_chunks_mut(BUCKET_BLOCK)
             .zip(self.0.par_chunks_mut(BUCKET_BLOCK))
             .zip(block_sums.par_iter())
+            .with_min_len(split)
             .for_each(|((out, cs), &base)| {
                 let mut acc = base;
                 for (o, c) in out.iter_mut().zip(cs) {
@@ -97,6 +101,11 @@ impl Counters {
                 }
             });
     }
+}
+
+/// The `with_min_len` that keeps a parallel iterator on the calling thread when `serial`.
+fn min_len(serial: bool) -> usize {
+    if serial { usize::MAX } else { 1 }
 }
 
 /// Writes from many threads into distinct slots of one slice.
@@ -203,15 +212,15 @@ pub fn with_warm_workers<R: Send>(f: impl FnOnce() -> R + Send) -> R {
 /// provisional rank `rank[i]` from [`Counters::bump`]) goes to `out[start[bucket] + rank]`,
 /// then every bucket's slots are sorted, so that `out` lists each bucket's items in
 /// increasing order, the same for any thread count. `key` (scratch) receives the bucket of
-/// each slot. `in_order` says the ranks were handed out in increasing item order (by one
-/// thread), so no bucket needs the fix-up.
+/// each slot. `serial` says the ranks were handed out in increasing item order (by one
+/// thread), so no bucket needs the fix-up, and keeps the scatter on the calling thread.
 pub fn scatter_stable(
     bucket: &[u32],
     rank: &[u32],
     start: &[u32],
     out: &mut [u32],
     key: &mut Vec<u32>,
-    in_order: bool,
+    serial: bool,
 ) {
     assert_eq!(bucket.len(), rank.len());
     assert_eq!(out.len(), *start.last().unwrap_or(&0) as usize);
@@ -225,6 +234,7 @@ pub fn scatter_stable(
             .par_chunks(POINT_BLOCK)
             .zip(rank.par_chunks(POINT_BLOCK))
             .enumerate()
+            .with_min_len(min_len(serial))
             .for_each(|(b, (bs, rs))| {
                 for (k, (&c, &r)) in bs.iter().zip(rs).enumerate() {
                     let slot = (start[c as usize] + r) as usize;
@@ -238,7 +248,7 @@ pub fn scatter_stable(
                 }
             });
     }
-    if !in_order {
+    if !serial {
         sort_buckets(start, key, out);
     }
 }
@@ -380,7 +390,7 @@ mod tests {
                             .par_iter()
                             .map(|&b| counts.bump(b as usize))
                             .collect();
-                        counts.take_scan(&mut start, &mut sums);
+                        counts.take_scan(&mut start, &mut sums, false);
                         scatter_stable(&bucket, &rank, &start, &mut out, &mut key, false);
                     }
                     for b in 0..buckets {
@@ -400,7 +410,7 @@ mod tests {
                 rank[i] = counts.bump(bucket[i] as usize);
             }
             let (mut start, mut sums, mut key) = (Vec::new(), Vec::new(), Vec::new());
-            counts.take_scan(&mut start, &mut sums);
+            counts.take_scan(&mut start, &mut sums, false);
             let mut out = vec![0; n];
             scatter_stable(&bucket, &rank, &start, &mut out, &mut key, false);
             assert_eq!(out, want, "n = {n}, reversed ranks");

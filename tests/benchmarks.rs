@@ -163,13 +163,17 @@ fn scaling_with_rounds_reports_every_thread_count() {
     let threads = std::fs::read_to_string(out.path().join("threads.md")).unwrap();
     let rows: Vec<&str> = threads.lines().filter(|l| l.contains("| A |")).collect();
     assert_eq!(rows.len(), 1, "{threads}");
-    // fluid, method, 1-thread and 2-thread ms, speed-up, then one speed-up per phase.
+    // fluid, method, 1-thread and 2-thread ms, speed-up, the rounds' median speed-up and
+    // their range (lo–hi), then one speed-up per phase.
     let cells: Vec<f64> = rows[0]
         .trim_matches('|')
         .split('|')
         .skip(2)
+        .flat_map(|c| c.split('–'))
         .map(|c| c.trim().parse().unwrap())
         .collect();
-    assert_eq!(cells.len(), 3 + 5, "{threads}");
+    assert_eq!(cells.len(), 3 + 1 + 2 + 5, "{threads}");
     assert!(cells.iter().all(|x| *x > 0.0 && x.is_finite()), "{threads}");
+    let (median, lo, hi) = (cells[3], cells[4], cells[5]);
+    assert!(lo <= median && median <= hi, "{threads}");
 }

@@ -51,6 +51,8 @@ pub struct Point {
     pub phases: [f64; 5],
     /// Bytes held by the solver's arrays.
     pub solver_bytes: usize,
+    /// Seconds per step of each round, in the order they ran.
+    pub rounds: Vec<f64>,
 }
 
 impl Point {
@@ -73,6 +75,8 @@ struct Run {
     probe_step: f64,
     /// Per-step phase times of the fastest round so far.
     best: Option<[f64; 5]>,
+    /// Seconds per step of each round.
+    rounds: Vec<f64>,
 }
 
 /// Read a `/proc/self/status` field in kB.
@@ -120,6 +124,7 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     solver,
                     probe_step: probe.total().max(1e-9),
                     best: None,
+                    rounds: Vec::new(),
                 });
             }
             // The same steps for every thread count (those of the fastest), so that they
@@ -130,6 +135,7 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                 for r in &mut runs {
                     let phases = r.pool.install(|| time_steps(&mut r.solver, 0, steps))?.0;
                     let total = |p: &[f64; 5]| p.iter().sum::<f64>();
+                    r.rounds.push(total(&phases));
                     if r.best.is_none_or(|b| total(&phases) < total(&b)) {
                         r.best = Some(phases);
                     }
@@ -144,6 +150,7 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     walls: r.solver.particles.n_wall,
                     phases: r.best.expect("at least one round"),
                     solver_bytes: r.solver.memory_bytes(),
+                    rounds: r.rounds,
                 };
                 let phase_ms: Vec<String> = PHASE_NAMES
                     .iter()
@@ -206,7 +213,15 @@ fn report(
     // Thread speed-up, where both 1 and the largest thread count were measured.
     let tmax = plan.threads.iter().copied().max().unwrap_or(1);
     let tn = format!("{tmax} threads ms/step");
-    let mut sp_header = vec!["fluid", "method", "1 thread ms/step", &tn, "speed-up"];
+    let mut sp_header = vec![
+        "fluid",
+        "method",
+        "1 thread ms/step",
+        &tn,
+        "speed-up",
+        "speed-up per round: median",
+        "per round: range",
+    ];
     // Per phase, to show which part of the step does not scale.
     let phase_cols: Vec<String> = PHASE_NAMES.iter().map(|p| format!("{p} ×")).collect();
     sp_header.extend(phase_cols.iter().map(|s| s.as_str()));
@@ -216,12 +231,23 @@ fn report(
             .iter()
             .find(|p| p.threads == tmax && p.label == p1.label && p.fluid == p1.fluid && tmax > 1)
         {
+            // Each round's pair ran back to back, so a slow spell of the machine that
+            // spans a round spoils its ratio less than it spoils the fastest rounds.
+            let paired: Vec<f64> = p1
+                .rounds
+                .iter()
+                .zip(&pn.rounds)
+                .map(|(a, b)| a / b.max(1e-12))
+                .collect();
+            let (lo, hi) = super::spread(&paired);
             let mut row = vec![
                 p1.fluid.to_string(),
                 p1.label.to_string(),
                 format!("{:.2}", 1e3 * p1.step()),
                 format!("{:.2}", 1e3 * pn.step()),
                 format!("{:.2}", p1.step() / pn.step()),
+                format!("{:.2}", super::median(&paired)),
+                format!("{lo:.2}–{hi:.2}"),
             ];
             row.extend(
                 p1.phases
@@ -259,8 +285,9 @@ fn report(
     let md = format!(
         "# bench scaling: {}\n\nMachine: {}; N = {}; {} warm-up + at least {} timed steps and \
          at least {:.0} s of stepping per point and round; {} round(s), the thread counts of a \
-         size and method taking turns, each point the fastest of its rounds; phase shares in % \
-         of the step; solver bytes per particle: the arrays the solver holds, over fluid and \
+         size and method taking turns, each point the fastest of its rounds (the threads table \
+         also gives the median and range of the speed-ups of the rounds, each from a pair of \
+         rounds run back to back); phase shares in % of the step; solver bytes per particle: the arrays the solver holds, over fluid and \
          wall particles.\n\n{}\n\n## Threads\n\n{}\n",
         base.name,
         machine(),

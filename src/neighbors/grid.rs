@@ -18,6 +18,13 @@ pub const GAP_RINGS: usize = 4;
 /// Sentinel cell id for a point outside the grid.
 pub const OUTSIDE: u32 = u32::MAX;
 
+/// Below this many points collecting's counting sort runs on one thread whatever the pool:
+/// its loops are then too short for a fork-join to pay. Criterion medians of the sort alone
+/// (`cargo bench -p sphlab-peers --profile perf --bench collecting`, two sessions): 62–65 µs
+/// on 1 thread against 86–106 µs on 2 at 10 648 points, 0.63 ms against 0.61–0.65 ms at
+/// 97 336.
+pub const PARALLEL_SORT_MIN: usize = 100_000;
+
 /// A uniform cell grid over an axis-aligned box.
 #[derive(Clone, Debug)]
 pub struct CellGrid {
@@ -220,8 +227,9 @@ impl CellGrid {
             }
         };
         // One thread counts without atomics (about 1.4 times faster alone), and its ranks
-        // are in point order, so the scatter needs no fix-up; the output is the same.
-        let serial = rayon::current_num_threads() == 1;
+        // are in point order, so the scatter needs no fix-up; the output is the same. Few
+        // points are sorted that way on any thread count.
+        let serial = rayon::current_num_threads() == 1 || pos.len() < PARALLEL_SORT_MIN;
         if serial {
             for ((id, r), &p) in ids.iter_mut().zip(rank.iter_mut()).zip(pos) {
                 *id = bucket_of(self, p);
@@ -246,7 +254,7 @@ impl CellGrid {
                 &mut self.static_start
             }
         };
-        self.counters.take_scan(start, &mut self.block_sums);
+        self.counters.take_scan(start, &mut self.block_sums, serial);
         perm.resize(pos.len(), 0);
         par::scatter_stable(&ids, &rank, start, perm, &mut self.key, serial);
         let inside = start[outside as usize] as usize;
@@ -542,7 +550,8 @@ mod tests {
     #[test]
     fn sort_is_the_stable_order_on_any_thread_count() {
         let mut next = uniform();
-        let mut pos: Vec<Vec3A> = (0..20000)
+        // Enough points for the parallel sort.
+        let mut pos: Vec<Vec3A> = (0..PARALLEL_SORT_MIN + 20000)
             .map(|_| Vec3A::new(next() * 1.1 - 0.05, next(), next() * 0.5))
             .collect();
         pos[17] = Vec3A::NAN;
