@@ -287,8 +287,8 @@ fn report(
          at least {:.0} s of stepping per point and round; {} round(s), the thread counts of a \
          size and method taking turns, each point the fastest of its rounds (the threads table \
          also gives the median and range of the speed-ups of the rounds, each from a pair of \
-         rounds run back to back); phase shares in % of the step; solver bytes per particle: the arrays the solver holds, over fluid and \
-         wall particles.\n\n{}\n\n## Threads\n\n{}\n",
+         rounds run back to back); phase shares in % of the step; solver bytes per particle: \
+         the arrays the solver holds, over fluid and wall particles.\n\n{}\n\n## Threads\n\n{}\n",
         base.name,
         machine(),
         plan.n,
