@@ -49,9 +49,10 @@ pub struct Series {
 }
 
 /// Names of the built-in series, in order.
-pub const BUILTIN_SERIES: [&str; 12] = [
+pub const BUILTIN_SERIES: [&str; 13] = [
     "kinetic_energy",
     "potential_energy",
+    "elastic_energy",
     "mean_neighbors",
     "mean_cutoff",
     "density_min",
@@ -84,6 +85,7 @@ impl Series {
         let builtin = [
             s.kinetic_energy,
             s.potential_energy,
+            s.elastic_energy,
             s.neighbors_mean,
             s.cutoff_mean,
             s.density_min as f64,

@@ -117,6 +117,7 @@ fn reduced_stability_map() {
     for r in &results {
         if r.cfl == 0.2 {
             assert!(r.completed, "{r:?}");
+            assert!(r.sane(), "{r:?}");
             assert_eq!(r.escaped, 0);
             assert!(r.max_density_dev < 0.05);
         } else {
@@ -135,6 +136,49 @@ fn reduced_stability_map() {
     }
     assert!(md.contains("Largest stable CFL"));
     assert!(dir.path().join("stress.csv").exists());
+}
+
+/// "Stable" is not "sane": a run that completed with a density deviation above 3× the one at
+/// the sweep's smallest CFL, or a pressure noise above 0.25, is marked; one that blew up is
+/// neither; the largest sane CFL is read from the sane runs only.
+#[test]
+fn the_stress_map_marks_runs_that_completed_outside_the_physical_band() {
+    let run = |cfl: f32, dev: f64, noise: f64, completed: bool| stress::StressResult {
+        scenario: "dam_break".into(),
+        variant: PAPER_VARIANTS[0],
+        kernel: KernelKind::Cubic,
+        cfl,
+        c: 15.0,
+        completed,
+        failure: (!completed).then(|| "blew up".into()),
+        max_density_dev: dev,
+        escaped: 0,
+        max_speed_ratio: 1.0,
+        energy_drift: 0.0,
+        pressure_noise: noise,
+        steps: 10,
+        wall: 1.0,
+        insane: None,
+    };
+    let mut r = vec![
+        run(0.2, 0.010, 0.05, true),
+        run(0.4, 0.029, 0.05, true), // 2.9×: sane
+        run(0.6, 0.031, 0.05, true), // 3.1×: not sane
+        run(0.8, 0.012, 0.30, true), // noisy: not sane
+        run(1.0, 0.500, f64::NAN, false),
+    ];
+    stress::judge_sanity(&mut r);
+    let sane: Vec<bool> = r.iter().map(|x| x.sane()).collect();
+    assert_eq!(sane, [true, true, false, false, false]);
+    assert!(
+        r[2].insane
+            .as_deref()
+            .unwrap()
+            .contains("density deviation")
+    );
+    assert!(r[3].insane.as_deref().unwrap().contains("pressure noise"));
+    assert!(r[4].insane.is_none() && !r[4].stable());
+    assert!(r[3].stable(), "a noisy run still completed");
 }
 
 /// `bench scaling` with rounds: both thread counts are measured, the report says how many

@@ -7,6 +7,10 @@
 //! interpolated. The release instant of the experiment is uncertain, so a time shift of the
 //! simulation is also fitted (on Z, applied to both) and the errors are reported with and
 //! without it.
+//!
+//! Self-convergence: each run's curves (front, column height, kinetic energy, floor
+//! pressure) are also compared with the finest run of the same variant, and the observed
+//! order of convergence is taken between successive resolutions.
 
 use super::{PAPER_VARIANTS, Variant, configure, machine};
 use crate::driver::{self, Control, End, Series};
@@ -165,6 +169,11 @@ pub struct RunResult {
     pub err_shifted: [(f64, f64); 2],
     /// Kinetic energy series (t, KE).
     pub ke: Vec<(f64, f64)>,
+    /// The run's curves for the self-convergence errors.
+    pub curves: SelfCurves,
+    /// RMS difference from the finest run of the variant: Z, H, KE/KE_max, p/(ρ0·g·2a);
+    /// `None` for the finest run itself.
+    pub self_err: Option<[f64; 4]>,
     /// `None` when the run completed; else the blow-up that stopped it (the errors are
     /// then over the reference points before it, counted in `compared`).
     pub stopped: Option<String>,
@@ -176,9 +185,14 @@ pub struct RunResult {
 pub fn run(
     base: &Scenario,
     resolutions: &[usize],
+    variants: &[Variant],
     threads: usize,
     out: &Path,
 ) -> Result<String, String> {
+    let mut resolutions = resolutions.to_vec();
+    resolutions.sort_unstable();
+    resolutions.dedup();
+    let resolutions = &resolutions[..];
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let refs = reference(MARTIN_MOYCE)?;
     let a = column_width(base);
@@ -189,7 +203,7 @@ pub fn run(
     let mut results = Vec::new();
     let mut front_lines = Vec::new();
     for &res in resolutions {
-        for v in &PAPER_VARIANTS {
+        for v in variants {
             let mut s = configure(base, v, base.neighbors.count, 0.0);
             s.neighbors.rcut = None; // matched to N by eq. (2) at each resolution
             s.spacing = (a / res as f64) as f32;
@@ -247,7 +261,24 @@ pub fn run(
                     .copied()
                     .zip(series.get("kinetic_energy").unwrap().iter().copied())
                     .collect(),
+                curves: SelfCurves::of(&s, &series, &c),
+                self_err: None,
             });
+        }
+    }
+    let finest = *resolutions.last().unwrap();
+    for v in variants {
+        let Some(fi) = results
+            .iter()
+            .position(|r| r.variant == *v && r.resolution == finest)
+        else {
+            continue;
+        };
+        let reference = results[fi].curves.clone();
+        for r in results.iter_mut() {
+            if r.variant == *v && r.resolution != finest {
+                r.self_err = Some(r.curves.difference(&reference));
+            }
         }
     }
     let mut t = Table::new(&[
@@ -312,7 +343,6 @@ pub fn run(
         Scale::Linear,
     )?;
     // Fig. 4: kinetic energy of the methods at the finest resolution.
-    let finest = *resolutions.last().unwrap();
     let fin: Vec<&RunResult> = results.iter().filter(|r| r.resolution == finest).collect();
     let a_ke = &fin[0].ke;
     let scale = a_ke.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-300);
@@ -353,8 +383,179 @@ pub fn run(
             100.0 * d
         );
     }
+    md += &convergence_report(&results, variants, out)?;
     std::fs::write(out.join("accuracy.md"), &md).map_err(|e| e.to_string())?;
     Ok(md)
+}
+
+/// The self-convergence table (`convergence.{csv,md}`), its plot (`convergence.png`) and
+/// the Pareto plot of wall time against the self-convergence error of the front
+/// (`pareto_self.png`); returns the Markdown section.
+fn convergence_report(
+    results: &[RunResult],
+    variants: &[Variant],
+    out: &Path,
+) -> Result<String, String> {
+    const NAMES: [&str; 4] = ["Z", "H", "KE", "p_floor"];
+    let mut t = Table::new(&[
+        "variant",
+        "resolution (a/dx)",
+        "wall_s",
+        "Z_self_rms",
+        "order_Z",
+        "H_self_rms",
+        "order_H",
+        "KE_self_rms",
+        "order_KE",
+        "p_self_rms",
+        "order_p",
+    ]);
+    let mut conv_lines = Vec::new();
+    let mut pareto = Vec::new();
+    for v in variants {
+        let runs: Vec<&RunResult> = results
+            .iter()
+            .filter(|r| r.variant == *v && r.self_err.is_some())
+            .collect();
+        for (k, r) in runs.iter().enumerate() {
+            let e = r.self_err.unwrap();
+            let order = |q: usize| -> String {
+                runs.get(k + 1)
+                    .map(|n| {
+                        observed_order(e[q], n.self_err.unwrap()[q], r.resolution, n.resolution)
+                    })
+                    .map_or("".into(), |p| format!("{p:.2}"))
+            };
+            t.row(vec![
+                v.label.into(),
+                r.resolution.to_string(),
+                format!("{:.1}", r.wall),
+                format!("{:.4}", e[0]),
+                order(0),
+                format!("{:.4}", e[1]),
+                order(1),
+                format!("{:.4}", e[2]),
+                order(2),
+                format!("{:.4}", e[3]),
+                order(3),
+            ]);
+        }
+        for (q, name) in NAMES.iter().enumerate() {
+            conv_lines.push(Line {
+                label: format!("{} {name}", v.label),
+                points: runs
+                    .iter()
+                    .map(|r| (r.resolution as f64, r.self_err.unwrap()[q]))
+                    .collect(),
+                markers: true,
+            });
+        }
+        pareto.push(Line {
+            label: format!("{}, front against the finest run", v.describe()),
+            points: runs
+                .iter()
+                .map(|r| (r.wall, r.self_err.unwrap()[0]))
+                .collect(),
+            markers: true,
+        });
+        pareto.push(Line {
+            label: format!("{}, front against Martin & Moyce (shifted)", v.describe()),
+            points: results
+                .iter()
+                .filter(|r| r.variant == *v)
+                .map(|r| (r.wall, r.err_shifted[0].0))
+                .collect(),
+            markers: true,
+        });
+    }
+    if t.is_empty() {
+        return Ok(String::from(
+            "Self-convergence needs at least two resolutions.\n",
+        ));
+    }
+    t.write(out, "convergence").map_err(|e| e.to_string())?;
+    plot::lines(
+        &out.join("convergence.png"),
+        "self-convergence: RMS difference from the finest run",
+        "resolution a/dx",
+        "RMS difference (Z, H, KE/KE_max, p/(rho0 g 2a))",
+        &conv_lines,
+        Scale::LogLog,
+    )?;
+    plot::lines(
+        &out.join("pareto_self.png"),
+        "dam break: wall time against front error",
+        "wall time (s)",
+        "RMS error of Z = x/a",
+        &pareto,
+        Scale::LogLog,
+    )?;
+    Ok(format!(
+        "## Self-convergence\n\nRMS difference of each run's curves from the finest run of its variant over the \
+         finest run's samples: surge front Z(T), column height H(τ), kinetic energy over the finest run's maximum, \
+         floor pressure over ρ0·g·2a; `order_*` is the observed order ln(e_k/e_k+1)/ln(r_k+1/r_k) between a \
+         resolution and the next.\n\n{}\n",
+        t.markdown()
+    ))
+}
+
+/// Observed order of convergence between errors `e1` at resolution `r1` and `e2` at `r2`.
+pub fn observed_order(e1: f64, e2: f64, r1: usize, r2: usize) -> f64 {
+    (e1 / e2).ln() / (r2 as f64 / r1 as f64).ln()
+}
+
+/// A run's curves on its own sample times: (T, Z), (τ, H), (t, KE), (t, p_floor/(ρ0 g 2a)).
+#[derive(Clone, Debug, Default)]
+pub struct SelfCurves {
+    /// (abscissa, value) of Z, H, KE and the floor pressure.
+    pub series: [(Vec<f64>, Vec<f64>); 4],
+}
+
+impl SelfCurves {
+    fn of(s: &Scenario, series: &Series, c: &Curves) -> SelfCurves {
+        let a = column_width(s);
+        let g = (s.gravity.iter().map(|x| x * x).sum::<f32>() as f64).sqrt();
+        let p_scale = s.fluid.density as f64 * g * 2.0 * a;
+        let ke = series.get("kinetic_energy").unwrap_or(&[]).to_vec();
+        let p = series
+            .get("floor_pressure")
+            .map(|p| p.iter().map(|v| v / p_scale).collect())
+            .unwrap_or_default();
+        SelfCurves {
+            series: [
+                (c.big_t.clone(), c.z.clone()),
+                (c.tau.clone(), c.h.clone()),
+                (series.time.clone(), ke),
+                (series.time.clone(), p),
+            ],
+        }
+    }
+
+    /// RMS difference of each curve from `fine`'s, at `fine`'s sample points within both
+    /// runs; the kinetic energy relative to `fine`'s largest.
+    pub fn difference(&self, fine: &SelfCurves) -> [f64; 4] {
+        let mut e = [f64::NAN; 4];
+        for q in 0..4 {
+            let (fx, fy) = &fine.series[q];
+            let (x, y) = &self.series[q];
+            let scale = if q == 2 {
+                fy.iter().cloned().fold(0.0, f64::max).max(1e-300)
+            } else {
+                1.0
+            };
+            let (mut sum, mut n) = (0.0, 0usize);
+            for (&t, &v) in fx.iter().zip(fy) {
+                if let Some(s) = interp(x, y, t) {
+                    sum += ((s - v) / scale).powi(2);
+                    n += 1;
+                }
+            }
+            if n > 0 {
+                e[q] = (sum / n as f64).sqrt();
+            }
+        }
+        e
+    }
 }
 
 /// One run on the Pareto plot.

@@ -85,7 +85,8 @@ pub struct StressResult {
     pub escaped: usize,
     /// Largest speed over 2·√(g·H).
     pub max_speed_ratio: f64,
-    /// (E_end − E_mid)/(M·g·H): drift of KE + PE over the second half.
+    /// (E_end − E_mid)/(M·g·H): drift of kinetic + potential + elastic energy over the
+    /// second half.
     pub energy_drift: f64,
     /// Pressure noise at the end.
     pub pressure_noise: f64,
@@ -93,6 +94,72 @@ pub struct StressResult {
     pub steps: u64,
     /// Wall time (s).
     pub wall: f64,
+    /// Why a run that completed is not sane (see [`judge_sanity`]); `None` when it is, or
+    /// when it did not complete.
+    pub insane: Option<String>,
+}
+
+impl StressResult {
+    /// Completed without a leak.
+    pub fn stable(&self) -> bool {
+        self.completed && self.escaped == 0
+    }
+
+    /// Stable and inside the physical band.
+    pub fn sane(&self) -> bool {
+        self.stable() && self.insane.is_none()
+    }
+}
+
+/// A completed run is not sane when its largest density deviation exceeds this multiple of
+/// the one at the sweep's smallest CFL (same scene, method, kernel and speed of sound).
+pub const SANE_DENSITY_FACTOR: f64 = 3.0;
+
+/// A completed run is not sane when its final pressure noise (RMS of z_i, in units of
+/// ρ0·g·H) exceeds this: a quarter of the hydrostatic pressure scale in particle-to-particle
+/// noise is a zero-energy mode, not a flow.
+pub const SANE_NOISE_LIMIT: f64 = 0.25;
+
+/// Mark the completed runs that left the physical band: a density deviation above
+/// [`SANE_DENSITY_FACTOR`] × that of the run at the smallest CFL of its group, or a pressure
+/// noise above [`SANE_NOISE_LIMIT`].
+pub fn judge_sanity(results: &mut [StressResult]) {
+    let reference: Vec<Option<f64>> = results
+        .iter()
+        .map(|r| {
+            results
+                .iter()
+                .filter(|q| {
+                    q.scenario == r.scenario
+                        && q.variant == r.variant
+                        && q.kernel == r.kernel
+                        && q.c == r.c
+                        && q.completed
+                })
+                .min_by(|a, b| a.cfl.total_cmp(&b.cfl))
+                .map(|q| q.max_density_dev)
+        })
+        .collect();
+    for (r, reference) in results.iter_mut().zip(reference) {
+        r.insane = None;
+        if !r.completed {
+            continue;
+        }
+        if let Some(d0) = reference
+            && r.max_density_dev > SANE_DENSITY_FACTOR * d0
+        {
+            r.insane = Some(format!(
+                "density deviation {:.1}% > {SANE_DENSITY_FACTOR}× the smallest CFL's {:.1}%",
+                100.0 * r.max_density_dev,
+                100.0 * d0
+            ));
+        } else if !(r.pressure_noise <= SANE_NOISE_LIMIT) {
+            r.insane = Some(format!(
+                "pressure noise {:.2} > {SANE_NOISE_LIMIT}",
+                r.pressure_noise
+            ));
+        }
+    }
 }
 
 struct Watch {
@@ -150,7 +217,8 @@ pub fn run_one(
         .unwrap_or(&[])
         .iter()
         .zip(series.get("potential_energy").unwrap_or(&[]))
-        .map(|(k, p)| k + p)
+        .zip(series.get("elastic_energy").unwrap_or(&[]))
+        .map(|((k, p), u)| k + p + u)
         .collect();
     let mass = solver.params.mass as f64 * solver.particles.n_fluid as f64;
     let drift = if e.len() > 2 && g * h > 0.0 {
@@ -183,6 +251,7 @@ pub fn run_one(
         pressure_noise: noise,
         steps: solver.step,
         wall,
+        insane: None,
     }
 }
 
@@ -200,7 +269,7 @@ pub fn largest_stable_cfl(
         let ok = results
             .iter()
             .filter(|r| r.variant == *v && r.kernel == kernel && r.cfl == cfl)
-            .all(|r| r.completed && r.escaped == 0);
+            .all(|r| r.stable());
         if !ok {
             break;
         }
@@ -243,6 +312,7 @@ pub fn run(
             }
         }
     }
+    judge_sanity(&mut results);
     let mut t = Table::new(&[
         "scenario",
         "method",
@@ -250,6 +320,7 @@ pub fn run(
         "c_m_s",
         "cfl",
         "outcome",
+        "sane",
         "max_density_dev_pct",
         "escaped",
         "max_speed_over_2sqrt_gH",
@@ -267,6 +338,11 @@ pub fn run(
             match &r.failure {
                 None => "completed".into(),
                 Some(f) => f.replace(',', ";").replace('|', "/"),
+            },
+            match (&r.insane, r.stable()) {
+                (_, false) => "".into(),
+                (None, true) => "yes".into(),
+                (Some(why), true) => format!("no: {why}").replace(',', ";"),
             },
             format!("{:.2}", 100.0 * r.max_density_dev),
             r.escaped.to_string(),
@@ -289,16 +365,22 @@ pub fn run(
         }
     }
     st.write(out, "stable_cfl").map_err(|e| e.to_string())?;
-    let sc = per_scene(&results, plan);
+    let sc = per_scene(&results, plan, StressResult::stable);
     sc.write(out, "stable_cfl_by_scene")
         .map_err(|e| e.to_string())?;
+    let sane = per_scene(&results, plan, StressResult::sane);
+    sane.write(out, "sane_cfl_by_scene")
+        .map_err(|e| e.to_string())?;
     let md = format!(
-        "# sphlab stress\n\nMachine: {}; {threads} thread(s). CFL sweep {:?}.\n\n## Largest stable CFL\n\n{}\n         ## By scene and speed of sound\n\nThe largest CFL below which every run completed without a leak; \
-         in brackets, larger CFL numbers that completed again above a failure.\n\n{}\n## All runs\n\n{}",
+        "# sphlab stress\n\nMachine: {}; {threads} thread(s). CFL sweep {:?}.\n\n## Largest stable CFL\n\n{}\n\n## By scene and speed of sound\n\nThe largest CFL below which every run completed without a leak; \
+         in brackets, larger CFL numbers that completed again above a failure.\n\n{}\n## Stable and sane, by scene\n\nAs above, counting only runs that also stayed in the physical band: \
+         a largest density deviation at most {SANE_DENSITY_FACTOR}× that of the smallest CFL of the sweep, and a final pressure \
+         noise at most {SANE_NOISE_LIMIT}.\n\n{}\n## All runs\n\n{}",
         machine(),
         plan.cfls,
         st.markdown(),
         sc.markdown(),
+        sane.markdown(),
         t.markdown()
     );
     std::fs::write(out.join("stress.md"), &md).map_err(|e| e.to_string())?;
@@ -306,7 +388,11 @@ pub fn run(
 }
 
 /// The largest stable CFL of each scene, speed of sound, method and kernel.
-fn per_scene(results: &[StressResult], plan: &StressPlan) -> Table {
+fn per_scene(
+    results: &[StressResult],
+    plan: &StressPlan,
+    good: fn(&StressResult) -> bool,
+) -> Table {
     let mut header = vec!["scene".to_string(), "c (m/s)".to_string()];
     for v in &plan.variants {
         for k in &plan.kernels {
@@ -335,7 +421,7 @@ fn per_scene(results: &[StressResult], plan: &StressPlan) -> Table {
                             && r.kernel == k
                             && r.cfl == cfl
                     });
-                    runs.all(|r| r.completed && r.escaped == 0)
+                    runs.all(good)
                 };
                 let mut best = None;
                 for &cfl in &cfls {

@@ -15,6 +15,9 @@ pub enum BenchCommand {
     Timing(TimingArgs),
     /// Dam break against Martin & Moyce (1952): run time against error.
     Accuracy(AccuracyArgs),
+    /// The still tank's floor pressure over time, per spacing, method and density-diffusion
+    /// form (hydrostatic accuracy).
+    Still(StillArgs),
     /// What the skipped work saves: one scene with every skip on and with every skip off.
     Skip(SkipArgs),
     /// Throughput against problem size and threads: particle-steps per second, phase
@@ -140,9 +143,12 @@ pub struct AccuracyArgs {
     /// Scenario (default the dam break) and shared options.
     #[command(flatten)]
     pub solver: SolverArgs,
-    /// Particles across the column width a.
-    #[arg(long, value_delimiter = ',', default_value = "10,15,20,30")]
+    /// Particles across the column width a (the finest is the self-convergence reference).
+    #[arg(long, value_delimiter = ',', default_value = "8,12,16,24,32")]
     pub resolutions: Vec<usize>,
+    /// Paper variants to run (A = rcut, B = knn L = rN, C = knn L = 1.26 rN).
+    #[arg(long, value_delimiter = ',', default_value = "A,B,C")]
+    pub variants: Vec<String>,
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
     pub threads: Option<u16>,
@@ -152,6 +158,102 @@ pub struct AccuracyArgs {
     /// Only redraw OUT/pareto.png from OUT/accuracy.csv of an earlier run.
     #[arg(long)]
     pub replot: bool,
+}
+
+/// Arguments of `sphlab bench still`.
+#[derive(Args, Debug)]
+pub struct StillArgs {
+    /// Scenario (a still tank with a `floor_pressure` probe) and shared options.
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// Particle spacings (m).
+    #[arg(long, value_delimiter = ',', default_value = "0.005,0.0025")]
+    pub spacings: Vec<f32>,
+    /// Neighbour methods.
+    #[arg(long, value_delimiter = ',', default_value = "rcut,knn")]
+    pub methods: Vec<String>,
+    /// Density-diffusion forms.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "none,molteni,antuono,fourtakas"
+    )]
+    pub forms: Vec<String>,
+    /// Simulated time of each run (s).
+    #[arg(long = "duration", default_value_t = 3.0)]
+    pub duration: f64,
+    /// End of the start-up transient (s): deviations are reported before and after it.
+    #[arg(long, default_value_t = 1.0)]
+    pub settle: f64,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Output folder.
+    #[arg(long, default_value = "out/bench-still")]
+    pub out: PathBuf,
+}
+
+/// `sphlab bench still`.
+fn still(a: StillArgs) -> i32 {
+    let s = match load(&a.solver) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    if a.spacings.is_empty() || a.spacings.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
+        return bad_input("--spacings: give spacings > 0 in metres, e.g. 0.005,0.0025");
+    }
+    if !(a.duration.is_finite() && a.duration > 0.0 && a.settle.is_finite() && a.settle >= 0.0) {
+        return bad_input("--duration must be > 0 s and --settle ≥ 0 s");
+    }
+    let mut methods = Vec::new();
+    for m in &a.methods {
+        match m.trim() {
+            "rcut" => methods.push(crate::neighbors::Method::Rcut),
+            "knn" => methods.push(crate::neighbors::Method::Knn),
+            other => {
+                return bad_input(format!(
+                    "--methods: unknown method `{other}`; use rcut, knn"
+                ));
+            }
+        }
+    }
+    let mut forms = Vec::new();
+    for f in &a.forms {
+        match crate::sph::DensityDiffusion::from_name(f.trim()) {
+            Some(d) => forms.push(d),
+            None => {
+                return bad_input(format!(
+                    "--forms: unknown density diffusion `{f}`; use none, molteni, antuono, fourtakas"
+                ));
+            }
+        }
+    }
+    if methods.is_empty() || forms.is_empty() {
+        return bad_input("--methods and --forms: name at least one of each");
+    }
+    let plan = bench::still::StillPlan {
+        spacings: a.spacings.clone(),
+        methods,
+        forms,
+        end: a.duration,
+        settle: a.settle,
+    };
+    let pool = match thread_pool(a.threads) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let threads = pool.current_num_threads();
+    match pool.install(|| bench::still::run(&s, &plan, threads, &a.out)) {
+        Ok(md) => {
+            println!("{md}");
+            eprintln!("written to {}", a.out.display());
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
 }
 
 /// Arguments of `sphlab calibrate`.
@@ -232,6 +334,7 @@ pub fn bench(cmd: BenchCommand) -> i32 {
             }
         }
         BenchCommand::Skip(a) => skip(a),
+        BenchCommand::Still(a) => still(a),
         BenchCommand::Scaling(a) => scaling(a),
         BenchCommand::Accuracy(a) if a.replot => match bench::accuracy::replot(&a.out) {
             Ok(()) => {
@@ -255,7 +358,13 @@ pub fn bench(cmd: BenchCommand) -> i32 {
                 Err(e) => return bad_input(e),
             };
             let threads = pool.current_num_threads();
-            match pool.install(|| bench::accuracy::run(&s, &a.resolutions, threads, &a.out)) {
+            let variants = match variants(&a.variants) {
+                Ok(v) => v,
+                Err(e) => return bad_input(e),
+            };
+            match pool
+                .install(|| bench::accuracy::run(&s, &a.resolutions, &variants, threads, &a.out))
+            {
                 Ok(md) => {
                     println!("{md}");
                     eprintln!("written to {}", a.out.display());
@@ -335,6 +444,9 @@ pub struct StressArgs {
     /// Only method A and B, the cubic kernel and the paper's speed of sound (a quick map).
     #[arg(long)]
     pub quick: bool,
+    /// Speeds of sound: `paper` (15 m/s) and `10sqrtgh` (10·√(g·H), H the fluid height).
+    #[arg(long, value_delimiter = ',', default_value = "paper,10sqrtgh")]
+    pub sounds: Vec<String>,
     /// Override scenario keys of every scene (e.g. --set spacing=0.007).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
@@ -372,6 +484,22 @@ pub fn stress(a: StressArgs) -> i32 {
         return bad_input("--end must be a time > 0 in seconds");
     }
     let mut plan = bench::stress::StressPlan::full(scenes, a.cfl.clone());
+    let mut sounds = Vec::new();
+    for name in &a.sounds {
+        match name.trim() {
+            "paper" => sounds.push(bench::stress::Sound::Paper),
+            "10sqrtgh" => sounds.push(bench::stress::Sound::TenSqrtGh),
+            other => {
+                return bad_input(format!(
+                    "--sounds: unknown speed of sound `{other}`; use paper or 10sqrtgh"
+                ));
+            }
+        }
+    }
+    if sounds.is_empty() {
+        return bad_input("--sounds: name paper, 10sqrtgh or both");
+    }
+    plan.sounds = sounds;
     if a.quick {
         plan.variants.truncate(2);
         plan.kernels.truncate(1);
@@ -442,26 +570,33 @@ fn skip(a: SkipArgs) -> i32 {
     }
 }
 
+/// The paper variants named by `--variants` (A, B, C).
+fn variants(names: &[String]) -> Result<Vec<bench::Variant>, String> {
+    if names.is_empty() {
+        return Err("--variants: name at least one of A, B, C".into());
+    }
+    names
+        .iter()
+        .map(|name| {
+            bench::PAPER_VARIANTS
+                .iter()
+                .find(|v| v.label.eq_ignore_ascii_case(name.trim()))
+                .copied()
+                .ok_or_else(|| format!("--variants: unknown variant `{name}`; use A, B or C"))
+        })
+        .collect()
+}
+
 /// `sphlab bench scaling`.
 fn scaling(a: ScalingArgs) -> i32 {
     let s = match load(&a.solver) {
         Ok(s) => s,
         Err(e) => return bad_input(e),
     };
-    let mut variants = Vec::new();
-    for name in &a.variants {
-        match bench::PAPER_VARIANTS
-            .iter()
-            .find(|v| v.label.eq_ignore_ascii_case(name))
-        {
-            Some(v) => variants.push(*v),
-            None => {
-                return bad_input(format!(
-                    "--variants: unknown variant `{name}`; use A, B or C"
-                ));
-            }
-        }
-    }
+    let variants = match variants(&a.variants) {
+        Ok(v) => v,
+        Err(e) => return bad_input(e),
+    };
     if a.fluid.is_empty() || a.fluid.iter().any(|&n| n < 100) {
         return bad_input("--fluid: give fluid particle counts of at least 100, e.g. 10000,100000");
     }

@@ -18,7 +18,7 @@ pub struct CompareArgs {
     pub solver: SolverArgs,
     /// Settings of run A as KEY=VALUE pairs separated by commas (default: method=rcut).
     /// Keys are scenario keys (`neighbors.cell_factor`) or the short names method, neighbors,
-    /// rcut, cell_factor, exact, kernel; `name=` sets the entity name.
+    /// rcut, cell_factor, exact, kernel, diffusion, slip; `name=` sets the entity name.
     #[arg(long, value_name = "KEY=VALUE,...", default_value = "method=rcut")]
     pub a: String,
     /// Settings of run B, as for --a (default: method=knn).
@@ -80,6 +80,8 @@ pub fn lane_settings(spec: &str, flag: &str) -> Result<(Option<String>, Vec<Stri
             "cell_factor" | "cell-factor" => "neighbors.cell_factor",
             "exact" => "neighbors.exact",
             "kernel" => "sph.kernel",
+            "diffusion" | "density_diffusion" => "sph.density_diffusion",
+            "slip" => "tank.slip",
             other => other,
         };
         sets.push(format!("{key}={v}"));

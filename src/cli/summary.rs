@@ -40,6 +40,8 @@ pub fn summary(
         "exact": st.exact,
         "kernel": solver.params.kernel.name(),
         "density_mode": solver.params.density.name(),
+        "density_diffusion": solver.params.diffusion.name(),
+        "slip": solver.params.slip.name(),
         "spacing": solver.spacing,
         "particles": {
             "fluid": p.n_fluid,

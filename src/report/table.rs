@@ -26,6 +26,11 @@ impl Table {
         self.rows.push(cells);
     }
 
+    /// Whether the table has no rows.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
     /// As GitHub markdown.
     pub fn markdown(&self) -> String {
         let mut s = String::new();

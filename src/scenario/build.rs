@@ -13,6 +13,10 @@ pub struct Scene {
     pub fluid_pos: Vec<Vec3A>,
     /// Fluid initial densities.
     pub fluid_rho: Vec<f32>,
+    /// Depth of each fluid particle below its block's top (m), 0 for a uniform initial
+    /// density: the solver rebuilds the initial densities from it when the constants change
+    /// before the first step.
+    pub fluid_depth: Vec<f32>,
     /// Fluid initial velocities.
     pub fluid_vel: Vec<Vec3A>,
     /// Wall particle positions.
@@ -100,19 +104,19 @@ pub fn build(s: &Scenario) -> Scene {
             }
         }
     }
-    let g = Vec3A::from(s.gravity).length();
-    let b = eos::stiffness(s.fluid.density, s.fluid.speed_of_sound);
-    let fluid_rho = fluid_pos
+    let fluid_depth: Vec<f32> = fluid_pos
         .iter()
         .zip(&fluid_top)
         .map(|(p, &top)| match s.fluid.initial {
-            Initial::Hydrostatic => eos::density(
-                s.fluid.density * g * (top - p.z).max(0.0),
-                s.fluid.density,
-                b,
-            ),
-            Initial::Uniform => s.fluid.density,
+            Initial::Hydrostatic => (top - p.z).max(0.0),
+            Initial::Uniform => 0.0,
         })
+        .collect();
+    let g = Vec3A::from(s.gravity).length();
+    let b = eos::stiffness(s.fluid.density, s.fluid.speed_of_sound);
+    let fluid_rho = fluid_depth
+        .iter()
+        .map(|&d| hydrostatic_density(d, s.fluid.density, g, b))
         .collect();
     let fluid_vel = vec![Vec3A::from(s.fluid.velocity); fluid_pos.len()];
 
@@ -151,6 +155,7 @@ pub fn build(s: &Scenario) -> Scene {
     Scene {
         fluid_pos,
         fluid_rho,
+        fluid_depth,
         fluid_vel,
         wall_pos,
         tank_min: tmin,
@@ -160,6 +165,12 @@ pub fn build(s: &Scenario) -> Scene {
         layers,
         fluid_height,
     }
+}
+
+/// The density at `depth` below a free surface in a still fluid, `p = ρ0·|g|·depth` through
+/// the equation of state of stiffness `b`.
+pub fn hydrostatic_density(depth: f32, rho0: f32, g: f32, b: f32) -> f32 {
+    eos::density(rho0 * g * depth, rho0, b)
 }
 
 /// Whether a wall site at `p` falls inside one of the openings.

@@ -8,7 +8,7 @@ pub mod load;
 pub mod validate;
 
 use crate::neighbors::Method;
-use crate::sph::{DensityMode, KernelKind};
+use crate::sph::{DensityDiffusion, DensityMode, DensityUpdate, KernelKind, Slip};
 use serde::{Deserialize, Serialize};
 
 pub use error::ScenarioError;
@@ -90,6 +90,9 @@ pub struct Tank {
     /// Set false for a scene with no walls at all (a free blob).
     #[serde(default = "yes")]
     pub walls: bool,
+    /// Wall condition of the viscous terms: `free` (no tangential drag) or `no_slip`.
+    #[serde(default)]
+    pub slip: Slip,
 }
 
 fn yes() -> bool {
@@ -229,8 +232,8 @@ pub struct Sph {
     pub kernel: KernelKind,
     /// Density by continuity (default) or summation.
     pub density: DensityMode,
-    /// δ-SPH density diffusion on or off.
-    pub density_diffusion: bool,
+    /// δ-SPH density-diffusion form: `none`, `molteni`, `antuono` or `fourtakas`.
+    pub density_diffusion: DensityDiffusion,
     /// δ of the density diffusion.
     pub delta: f32,
 }
@@ -240,7 +243,7 @@ impl Default for Sph {
         Sph {
             kernel: KernelKind::Cubic,
             density: DensityMode::Continuity,
-            density_diffusion: true,
+            density_diffusion: DensityDiffusion::default(),
             delta: 0.1,
         }
     }
@@ -258,6 +261,10 @@ pub struct Time {
     /// Fixed time step (s); absent = adaptive.
     #[serde(default)]
     pub dt: Option<f32>,
+    /// How a step advances the continuity equation's density: `split` (time-symmetric) or
+    /// `end` (first order).
+    #[serde(default)]
+    pub density_update: DensityUpdate,
 }
 
 fn default_cfl() -> f32 {

@@ -210,7 +210,7 @@ pub fn validate(s: &Scenario) -> Check {
     }
     positive(
         "sph.delta",
-        if s.sph.density_diffusion {
+        if s.sph.density_diffusion != crate::sph::DensityDiffusion::None {
             s.sph.delta as f64
         } else {
             1.0
@@ -240,8 +240,7 @@ pub fn validate(s: &Scenario) -> Check {
                 format!("probe name `{}` is used twice", p.name()),
             );
         }
-        const RESERVED: [&str; 4] = ["time", "kinetic_energy", "mean_neighbors", "mean_cutoff"];
-        if RESERVED.contains(&p.name()) {
+        if p.name() == "time" || crate::driver::BUILTIN_SERIES.contains(&p.name()) {
             return fail(
                 &format!("{key}.name"),
                 format!("`{}` is a built-in series name", p.name()),

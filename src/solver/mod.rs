@@ -22,7 +22,7 @@ use crate::par;
 use crate::scenario::Scenario;
 use crate::scenario::build::{self, Scene};
 use crate::sph::timestep::{self, StepBounds};
-use crate::sph::{DensityMode, SphParams, boundary, forces};
+use crate::sph::{DensityMode, DensityUpdate, SphParams, boundary, forces};
 use crate::with_pair_kernel;
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -49,11 +49,14 @@ struct Scratch {
     f: Vec<f32>,
     u: Vec<u32>,
     b: Vec<u8>,
-    walls: Vec<(f32, f32)>,
+    walls: Vec<boundary::WallState>,
+    grad: Vec<Vec3A>,
     bounds: Vec<StepBounds>,
     moves: Vec<MoveCounts>,
     stats: Vec<stats::Partial>,
     cache: forces::PairCache,
+    /// `cache` holds the kernel gradients of the current lists, positions, cut-offs and kernel.
+    cache_valid: bool,
     packed: forces::Packed,
 }
 
@@ -99,6 +102,10 @@ pub struct Solver {
     /// Cumulative particles that splashed over the top of an open tank's walls.
     pub over_top: usize,
     initial_dt: f32,
+    /// Depth below the surface of each fluid particle at the start, by id (hydrostatic
+    /// initial state), kept until the first step so that a change of the constants before
+    /// it rebuilds the initial densities.
+    initial_depth: Vec<f32>,
     bounds: StepBounds,
     scratch: Scratch,
     /// Probes of the scenario.
@@ -118,11 +125,10 @@ impl Solver {
             gravity: g,
             kernel: s.sph.kernel,
             density: s.sph.density,
-            delta: if s.sph.density_diffusion {
-                s.sph.delta
-            } else {
-                0.0
-            },
+            density_update: s.time.density_update,
+            diffusion: s.sph.density_diffusion,
+            delta: s.sph.delta,
+            slip: s.tank.slip,
             cfl: s.time.cfl,
             fixed_dt: s.time.dt,
             mass: s.fluid.density * s.particle_volume(),
@@ -219,21 +225,26 @@ impl Solver {
             outflow: [0; MAX_OPENINGS],
             over_top: 0,
             initial_dt: 0.0,
+            initial_depth: scene.fluid_depth.clone(),
             bounds: StepBounds::empty(),
             scratch: Scratch::default(),
             probes: probes::Probes::new(probe_specs),
         };
         solver.bin_walls();
-        // Prime: forces of the initial state, so the first kick has accelerations.
         solver.collect();
         solver.find_neighbors();
-        solver.force_density(0.0);
-        solver.dt = solver.next_dt();
-        solver.initial_dt = solver.dt;
-        solver.limits.min_dt = 1e-3 * solver.dt;
-        let (st, _) = solver.compute_stats(true);
-        solver.stats = st;
+        solver.prime();
         solver
+    }
+
+    /// Forces of the initial state, so the first kick has accelerations, and the first step.
+    fn prime(&mut self) {
+        self.force_density(0.0);
+        self.dt = self.next_dt();
+        self.initial_dt = self.dt;
+        self.limits.min_dt = 1e-3 * self.dt;
+        let (st, _) = self.compute_stats(true);
+        self.stats = st;
     }
 
     /// The statistics of the last step that are computed every step, whatever the skips:
@@ -279,6 +290,7 @@ impl Solver {
         let v = self.particle_volume();
         let old_edge = self.search.grid.cell_edge();
         self.search.settings = settings;
+        self.scratch.cache_valid = false; // the walls' cut-off may change below
         let edge = settings.cell_edge(v);
         if edge != old_edge {
             self.search
@@ -293,11 +305,47 @@ impl Solver {
             .for_each(|c| *c = wc);
     }
 
-    /// Change the physical constants; takes effect at the next step.
+    /// Change the physical constants; takes effect at the next step. Before the first step a
+    /// change of the rest density, the speed of sound or gravity rebuilds the initial state
+    /// (particle mass, hydrostatic densities, the first forces and time step), so that a run
+    /// always starts in the equilibrium of the constants it runs with.
     pub fn set_params(&mut self, params: SphParams) {
+        let old = self.params;
         self.params = params;
+        if old.kernel != params.kernel {
+            self.scratch.cache_valid = false;
+        }
         // The speed bound of the blow-up detector follows the speed of sound.
         self.limits.max_speed = (5.0 * self.reference_speed()).max(params.speed_of_sound);
+        let state_changed = old.rho0 != params.rho0
+            || old.speed_of_sound != params.speed_of_sound
+            || old.gravity != params.gravity;
+        if self.step == 0 && state_changed {
+            self.rebuild_initial_state();
+        } else if self.step == 0 && old != params {
+            self.prime();
+        }
+    }
+
+    /// The hydrostatic initial densities for the current constants, and the first forces.
+    fn rebuild_initial_state(&mut self) {
+        let p = &mut self.particles;
+        let rho0 = self.params.rho0;
+        self.params.mass = rho0 * self.spacing * self.spacing * self.spacing;
+        let g = self.params.gravity.length();
+        let b = self.params.stiffness();
+        let depth = &self.initial_depth;
+        p.rho[..p.n_active]
+            .par_iter_mut()
+            .zip(p.id[..p.n_active].par_iter())
+            .with_min_len(4096)
+            .for_each(|(r, &id)| {
+                *r = build::hydrostatic_density(depth[id as usize], rho0, g, b);
+            });
+        let off = p.wall_offset();
+        p.rho[off..].iter_mut().for_each(|r| *r = rho0);
+        p.pressure.iter_mut().for_each(|x| *x = 0.0);
+        self.prime();
     }
 
     /// Sort the walls into the cells (once per grid shape: walls do not move).
@@ -313,27 +361,42 @@ impl Solver {
 
     /// Advance one step. On a blow-up the state is left as it was found to be broken.
     pub fn step(&mut self) -> Result<(), BlowUp> {
+        if self.step == 0 {
+            self.initial_depth = Vec::new(); // only a change before the first step uses it
+        }
         // The cost of keeping the workers warm (starting and ending the step's scope) is
         // timed too: as moving at the start and as stats at the end.
         let t0 = Instant::now();
-        let (verdict, [t1, t2, t3, t4, t5]) = par::with_warm_workers(|| self.step_phases());
+        let (verdict, [t1, t2, t3, t4, t5], half) = par::with_warm_workers(|| self.step_phases());
         let t6 = Instant::now();
+        // The first half of a split density update is a pair pass: timed as force-density.
+        let half = half.as_secs_f64();
         self.phases = PhaseTimes([
-            (t1 - t0 + (t5 - t4)).as_secs_f64(),
+            (t1 - t0 + (t5 - t4)).as_secs_f64() - half,
             (t2 - t1).as_secs_f64(),
             (t3 - t2).as_secs_f64(),
-            (t4 - t3).as_secs_f64(),
+            (t4 - t3).as_secs_f64() + half,
             (t6 - t5).as_secs_f64(),
         ]);
         self.totals += self.phases;
         verdict
     }
 
-    /// The five phases; returns the verdict and the instants that end moving's first half,
-    /// collecting, neighbors, force-density and moving's second half.
-    fn step_phases(&mut self) -> (Result<(), BlowUp>, [Instant; 5]) {
+    /// The five phases; returns the verdict, the instants that end moving's first half,
+    /// collecting, neighbors, force-density and moving's second half, and the time of the
+    /// density half-step inside moving's first half.
+    fn step_phases(&mut self) -> (Result<(), BlowUp>, [Instant; 5], std::time::Duration) {
         let dt = self.dt;
-        self.kick_drift(dt);
+        let mut half = std::time::Duration::ZERO;
+        if self.split_density() {
+            self.kick(dt);
+            let t = Instant::now();
+            self.density_half_step(dt);
+            half = t.elapsed();
+            self.drift(dt, false);
+        } else {
+            self.drift(dt, true);
+        }
         let t1 = Instant::now();
         self.collect();
         let t2 = Instant::now();
@@ -353,12 +416,58 @@ impl Solver {
         self.stats_stale = !full;
         let verdict = self.check(&worst, next);
         self.dt = next;
-        (verdict, [t1, t2, t3, t4, t5])
+        (verdict, [t1, t2, t3, t4, t5], half)
     }
 
-    /// moving (first half): kick velocities and densities by dt/2, drift positions by dt,
-    /// and classify particles against the tank.
-    fn kick_drift(&mut self, dt: f32) {
+    /// Whether the density is advanced in two halves (see [`crate::sph::DensityUpdate`]).
+    fn split_density(&self) -> bool {
+        self.params.density == DensityMode::Continuity
+            && self.params.density_update == DensityUpdate::Split
+    }
+
+    /// The first half of a split density update: `ρ += ½dt·D(x^n, v^½)` over the lists and
+    /// the packed positions of the last force pass (still those of x^n: nothing has moved or
+    /// been reordered since), its kernel gradients reused when they are still valid.
+    fn density_half_step(&mut self, dt: f32) {
+        let p = &mut self.particles;
+        let n = p.n_active;
+        let params = &self.params;
+        let search = &self.search;
+        let lists = forces::Partners {
+            fluid: &search.interactions,
+            walls: &search.walls,
+        };
+        let uniform = (search.settings.method == Method::Rcut).then_some(search.settings.rcut);
+        let s = &mut self.scratch;
+        let cached = s.cache_valid;
+        with_pair_kernel!(params.kernel, uniform, |k| {
+            forces::continuity_rate(
+                k,
+                params,
+                forces::Continuity {
+                    xr: &s.packed.xr,
+                    vel: &p.vel,
+                    cutoff: &p.cutoff,
+                    lists,
+                },
+                &mut s.cache,
+                &mut s.grad,
+                &mut p.drho[..n],
+                cached,
+            )
+        });
+        let half = 0.5 * dt;
+        p.rho[..n]
+            .par_iter_mut()
+            .zip(p.drho[..n].par_iter())
+            .with_min_len(4096)
+            .for_each(|(r, d)| *r += *d * half);
+    }
+
+    /// moving (first half): kick velocities by dt/2 (unless `kick` is false: the split
+    /// density update kicks first), drift positions by dt, and classify particles against
+    /// the tank.
+    fn drift(&mut self, dt: f32, kick: bool) {
         let p = &mut self.particles;
         let n = p.n_active;
         let half = 0.5 * dt;
@@ -375,7 +484,9 @@ impl Solver {
             .zip(self.scratch.moves.par_iter_mut())
             .for_each(|((((x, v), a), exited), counts)| {
                 for k in 0..x.len() {
-                    v[k] += a[k] * half;
+                    if kick {
+                        v[k] += a[k] * half;
+                    }
                     x[k] += v[k] * dt;
                     if exited[k] != 0 {
                         continue; // already outside through an opening
@@ -474,6 +585,8 @@ impl Solver {
     /// at the new positions with the half-step velocities), pressures, wall pressures,
     /// accelerations.
     fn force_density(&mut self, dt: f32) {
+        // The split update did the first half before the drift.
+        let rho_step = if self.split_density() { 0.5 * dt } else { dt };
         let p = &mut self.particles;
         let n = p.n_active;
         let params = &self.params;
@@ -510,21 +623,25 @@ impl Solver {
                     &mut p.rho[..n],
                 ),
                 DensityMode::Continuity => {
-                    forces::density_rate(
+                    forces::continuity_rate(
                         k,
                         params,
-                        &s.packed.xr,
-                        &p.vel,
-                        &p.cutoff,
-                        lists,
+                        forces::Continuity {
+                            xr: &s.packed.xr,
+                            vel: &p.vel,
+                            cutoff: &p.cutoff,
+                            lists,
+                        },
                         &mut s.cache,
+                        &mut s.grad,
                         &mut p.drho[..n],
+                        false,
                     );
                     p.rho[..n]
                         .par_iter_mut()
                         .zip(p.drho[..n].par_iter())
                         .with_min_len(4096)
-                        .for_each(|(r, d)| *r += *d * dt);
+                        .for_each(|(r, d)| *r += *d * rho_step);
                 }
             }
             // Positions are packed already: only the new densities go in.
@@ -558,7 +675,8 @@ impl Solver {
                     .par_iter()
                     .zip(s.walls.par_iter())
                     .with_min_len(1024)
-                    .for_each(|(&w, &(pw, rw))| {
+                    .for_each(|(&w, ws)| {
+                        let (pw, rw) = (ws.pressure, ws.density);
                         let w = w as usize;
                         // SAFETY: the wall rows are distinct, and the fluid's slots
                         // (below them) are not touched here.
@@ -566,7 +684,7 @@ impl Solver {
                             pressure.set(w, pw);
                             rho.set(w, rw);
                             xr.set(w, p.pos[w].extend(rw));
-                            vp.set(w, Vec3A::ZERO.extend(pw / (rw * rw)));
+                            vp.set(w, ws.velocity.extend(pw / (rw * rw)));
                         }
                     });
             }
@@ -582,6 +700,7 @@ impl Solver {
             )
         });
         self.bounds = bounds;
+        s.cache_valid = true;
     }
 
     fn next_dt(&self) -> f32 {
@@ -607,6 +726,7 @@ impl Solver {
             &self.search,
             self.params.mass,
             self.params.rho0,
+            self.params.stiffness(),
             self.params.gravity,
             &mut self.scratch.stats,
         );
@@ -687,6 +807,7 @@ impl Solver {
             domain: (self.geometry.domain_lo, self.geometry.domain_hi),
             kernel: self.params.kernel,
             max_cutoff,
+            gravity: self.params.gravity,
             outflow: self.outflow.iter().sum(),
         };
         let v = self.probes.evaluate(&input).to_vec();

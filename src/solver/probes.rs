@@ -32,6 +32,8 @@ pub struct ProbeInput<'a> {
     pub domain: (Vec3A, Vec3A),
     /// Kernel for pressure interpolation.
     pub kernel: KernelKind,
+    /// Gravity, for the hydrostatic head between a particle and a pressure probe.
+    pub gravity: Vec3A,
     /// Largest fluid cut-off radius.
     pub max_cutoff: f32,
     /// Cumulative number of particles that left through openings.
@@ -129,7 +131,11 @@ fn contiguous_end(bins: &[(u32, f32)], max_gap: usize) -> Option<f32> {
     last
 }
 
-/// Shepard (kernel-normalised) interpolation of the fluid pressure at `x`.
+/// Shepard (kernel-normalised) interpolation of the fluid pressure at `x`, each particle's
+/// pressure carried to `x` with the hydrostatic head between them,
+/// `p(x) = Σ (p_j + ρ_j g·(x − x_j)) W_j / Σ W_j` (the wall extrapolation of Adami, Hu &
+/// Adams 2012): exact in still water, also on a wall face, where a plain Shepard average
+/// would give the pressure of the particles above it.
 pub fn pressure_at(inp: &ProbeInput<'_>, x: Vec3A) -> f64 {
     let p = inp.particles;
     let g = inp.grid;
@@ -145,7 +151,8 @@ pub fn pressure_at(inp: &ProbeInput<'_>, x: Vec3A) -> f64 {
                 KernelKind::Wendland => WendlandC2.w(r, p.cutoff[j]),
             } as f64;
             sw += w;
-            sp += w * p.pressure[j] as f64;
+            let head = p.rho[j] * inp.gravity.dot(x - p.pos[j]);
+            sp += w * (p.pressure[j] + head) as f64;
         }
     });
     if sw > 0.0 { sp / sw } else { 0.0 }

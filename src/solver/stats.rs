@@ -21,6 +21,8 @@ pub struct StepStats {
     pub kinetic_energy: f64,
     /// Potential energy −Σ m g·x (J).
     pub potential_energy: f64,
+    /// Elastic energy Σ m e(ρ) of the weakly compressible fluid (J), see [`elastic_energy`].
+    pub elastic_energy: f64,
     /// Mean neighbour count (knn: the N selected; rcut: those within rcut), self included.
     pub neighbors_mean: f64,
     /// Smallest neighbour count.
@@ -68,6 +70,7 @@ pub struct Worst {
 pub struct Partial {
     ke: f64,
     pe: f64,
+    ue: f64,
     nb: u64,
     nb_min: u32,
     nb_max: u32,
@@ -85,6 +88,7 @@ impl Default for Partial {
         Partial {
             ke: 0.0,
             pe: 0.0,
+            ue: 0.0,
             nb: 0,
             nb_min: u32::MAX,
             nb_max: 0,
@@ -97,6 +101,16 @@ impl Default for Partial {
             worst: Worst::default(),
         }
     }
+}
+
+/// Elastic (internal) energy per unit mass of the Tait fluid at density ρ,
+/// `e = ∫_{ρ0}^{ρ} p/ρ'² dρ' = (B/ρ0)(x⁶/6 + 1/x − 7/6)`, `x = ρ/ρ0` (γ = 7): with it,
+/// kinetic + potential + elastic energy is what an inviscid run conserves.
+pub fn elastic_energy(rho: f64, rho0: f64, b: f64) -> f64 {
+    debug_assert_eq!(crate::sph::eos::GAMMA, 7.0);
+    let x = rho / rho0;
+    let x3 = x * x * x;
+    b / rho0 * (x3 * x3 / 6.0 + 1.0 / x - 7.0 / 6.0)
 }
 
 /// Neighbour count of fluid particle `i` (self included).
@@ -118,6 +132,7 @@ pub fn compute(
     search: &NeighborSearch,
     mass: f32,
     rho0: f32,
+    stiffness: f32,
     gravity: Vec3A,
     partials: &mut Vec<Partial>,
 ) -> (StepStats, Worst) {
@@ -133,6 +148,7 @@ pub fn compute(
                 let cut = p.cutoff[i];
                 part.ke += 0.5 * mass as f64 * v2 as f64;
                 part.pe -= mass as f64 * gravity.dot(x) as f64;
+                part.ue += mass as f64 * elastic_energy(rho as f64, rho0 as f64, stiffness as f64);
                 let nb = neighbor_count(search, i);
                 part.nb += nb as u64;
                 part.nb_min = part.nb_min.min(nb);
@@ -163,6 +179,7 @@ pub fn compute(
     for q in partials.iter() {
         t.ke += q.ke;
         t.pe += q.pe;
+        t.ue += q.ue;
         t.nb += q.nb;
         t.nb_min = t.nb_min.min(q.nb_min);
         t.nb_max = t.nb_max.max(q.nb_max);
@@ -187,6 +204,7 @@ pub fn compute(
     let stats = StepStats {
         kinetic_energy: t.ke,
         potential_energy: t.pe,
+        elastic_energy: t.ue,
         neighbors_mean: t.nb as f64 / nf,
         neighbors_min: if empty { 0 } else { t.nb_min },
         neighbors_max: t.nb_max,

@@ -4,27 +4,49 @@
 //! `p_w = (Σ p_f W_wf + g·Σ ρ_f (x_w − x_f) W_wf) / Σ W_wf`, and its density from the
 //! inverse equation of state. The resulting pressure force keeps fluid out of the walls
 //! and gives the right hydrostatic pressure at the wall.
+//!
+//! For no-slip walls the same pass extrapolates the velocity the viscous terms see,
+//! `v_w = 2·v_wall − Σ v_f W_wf / Σ W_wf` (Adami, Hu & Adams 2012; the walls are at rest).
 
 use super::forces::{Fields, PairKernel};
-use super::{SphParams, eos};
+use super::{Slip, SphParams, eos};
 use crate::neighbors::NeighborLists;
 use glam::Vec3A;
 use rayon::prelude::*;
 
-/// Compute pressure and density of the walls that have fluid partners: `rows[r]` is the
-/// wall particle of row `r` of `lists` (its fluid partners). Results go into `out`
-/// (pressure, density) in the same order, for the caller to scatter.
+/// What the fluid sees of one wall particle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallState {
+    /// Pressure (Pa).
+    pub pressure: f32,
+    /// Density from the equation of state (kg/m³).
+    pub density: f32,
+    /// Velocity seen by the viscous terms (zero for free-slip walls).
+    pub velocity: Vec3A,
+}
+
+/// Compute pressure, density and (no-slip) velocity of the walls that have fluid partners:
+/// `rows[r]` is the wall particle of row `r` of `lists` (its fluid partners). Results go
+/// into `out` in the same order, for the caller to scatter.
 pub fn wall_pressure<P: PairKernel>(
     k: P,
     p: &SphParams,
     f: Fields<'_>,
     lists: &NeighborLists,
     rows: &[u32],
-    out: &mut Vec<(f32, f32)>,
+    out: &mut Vec<WallState>,
 ) {
     let b = p.stiffness();
     let g = p.gravity;
-    out.resize(rows.len(), (0.0, p.rho0));
+    let no_slip = p.slip == Slip::NoSlip;
+    out.resize(
+        rows.len(),
+        WallState {
+            pressure: 0.0,
+            density: p.rho0,
+            velocity: Vec3A::ZERO,
+        },
+    );
     out.par_iter_mut()
         .zip(rows.par_iter())
         .enumerate()
@@ -35,6 +57,7 @@ pub fn wall_pressure<P: PairKernel>(
             let mut sum_w = 0.0_f32;
             let mut sum_p = 0.0_f32;
             let mut sum_rho_r = Vec3A::ZERO;
+            let mut sum_v = Vec3A::ZERO;
             for &j in lists.row(r) {
                 let j = j as usize;
                 let d = xw - f.pos[j];
@@ -42,6 +65,9 @@ pub fn wall_pressure<P: PairKernel>(
                 sum_w += wt;
                 sum_p += f.pressure[j] * wt;
                 sum_rho_r += d * (f.rho[j] * wt);
+                if no_slip {
+                    sum_v += f.vel[j] * wt;
+                }
             }
             let pw = if sum_w > 0.0 {
                 // Clamped at zero: a wall that pulls fluid towards it would glue splashes on.
@@ -49,6 +75,15 @@ pub fn wall_pressure<P: PairKernel>(
             } else {
                 0.0
             };
-            *o = (pw, eos::density(pw, p.rho0, b));
+            let velocity = if no_slip && sum_w > 0.0 {
+                -sum_v / sum_w
+            } else {
+                Vec3A::ZERO
+            };
+            *o = WallState {
+                pressure: pw,
+                density: eos::density(pw, p.rho0, b),
+                velocity,
+            };
         });
 }

@@ -1,13 +1,15 @@
 //! The "force-density" phase: densities (summation or continuity), the momentum equation
-//! with a symmetric pressure gradient and viscosity, and δ-SPH density diffusion.
+//! with a symmetric pressure gradient and viscosity, and δ-SPH density diffusion
+//! ([`super::diffusion`]).
 //!
 //! With per-particle cut-off radii (`knn`) the kernel and its gradient are symmetrised,
 //! `W_ij = (W(r_ij, rcut_i) + W(r_ij, rcut_j))/2` (paper eq. 1), so that `∇_i W_ij = −∇_j W_ji`
 //! and every pair exerts equal and opposite forces.
 
+use super::diffusion::{self, DensityDiffusion, Diffusion};
 use super::kernel::{CubicSpline, Kernel, KernelKind, WendlandC2};
 use super::timestep::StepBounds;
-use super::{DensityMode, SphParams, eos};
+use super::{DensityMode, Slip, SphParams, eos};
 use crate::neighbors::NeighborLists;
 use crate::neighbors::lists::{CHUNK_ROWS, par_rows};
 use glam::{Vec3A, Vec4};
@@ -273,54 +275,143 @@ pub fn fluid_pressure(
         });
 }
 
-/// Continuity-equation density rate of the fluid rows `0..drho.len()`, with δ-SPH
-/// diffusion between fluid particles when `delta > 0`:
-/// `dρ_i/dt = Σ m_j v_ij·∇W_ij + δ h c Σ 2(ρ_j − ρ_i)(x_ji·∇W_ij)/r² · m_j/ρ_j`.
-/// Fills `cache` with the kernel gradient factors; `xr` must hold positions and densities.
+/// What the continuity pass reads.
+#[derive(Clone, Copy)]
+pub struct Continuity<'a> {
+    /// Positions and densities, packed.
+    pub xr: &'a [Vec4],
+    /// Velocities.
+    pub vel: &'a [Vec3A],
+    /// Cut-off radii.
+    pub cutoff: &'a [f32],
+    /// Fluid and wall partners.
+    pub lists: Partners<'a>,
+}
+
+/// [`density_rate`] with the density-diffusion form of `p`; `grad` is scratch for the
+/// renormalised gradients of [`diffusion::antuono2010`].
 ///
-/// The solver evaluates it with the half-step velocities at the new positions and advances
-/// ρ with the positions (not with the velocities), which keeps the ρ–v acoustic coupling
-/// symplectic; kicking ρ together with v would integrate it by forward Euler and let
-/// surface particles blow up within a few hundred steps.
-#[allow(clippy::too_many_arguments)]
-pub fn density_rate<P: PairKernel>(
+/// With `cached` the kernel gradients are read from `cache` (filled by the last pass over the
+/// same lists and positions) instead of evaluated and stored.
+pub fn continuity_rate<P: PairKernel>(
     k: P,
     p: &SphParams,
-    xr: &[Vec4],
-    vel: &[Vec3A],
-    cutoff: &[f32],
-    lists: Partners<'_>,
+    c: Continuity<'_>,
+    cache: &mut PairCache,
+    grad: &mut Vec<Vec3A>,
+    drho: &mut [f32],
+    cached: bool,
+) {
+    fn rate<P: PairKernel, D: Diffusion>(
+        k: P,
+        d: D,
+        p: &SphParams,
+        c: Continuity<'_>,
+        cache: &mut PairCache,
+        drho: &mut [f32],
+        cached: bool,
+    ) {
+        if cached {
+            density_rate::<P, D, true>(k, d, p, c, cache, drho)
+        } else {
+            density_rate::<P, D, false>(k, d, p, c, cache, drho)
+        }
+    }
+    match p.diffusion {
+        DensityDiffusion::None => rate(k, diffusion::Off, p, c, cache, drho, cached),
+        DensityDiffusion::Molteni => rate(
+            k,
+            diffusion::molteni2009::Molteni2009,
+            p,
+            c,
+            cache,
+            drho,
+            cached,
+        ),
+        DensityDiffusion::Antuono => {
+            grad.resize(drho.len(), Vec3A::ZERO);
+            diffusion::antuono2010::renormalised_gradient(
+                k,
+                p.mass,
+                c.xr,
+                c.cutoff,
+                c.lists.fluid,
+                &mut grad[..],
+            );
+            let form = diffusion::antuono2010::Antuono2010 { grad: &grad[..] };
+            rate(k, form, p, c, cache, drho, cached)
+        }
+        DensityDiffusion::Fourtakas => {
+            let form = diffusion::fourtakas2019::Fourtakas2019 {
+                rho0: p.rho0,
+                inv_c0_sq: 1.0 / (p.speed_of_sound * p.speed_of_sound),
+                gravity: p.gravity,
+            };
+            rate(k, form, p, c, cache, drho, cached)
+        }
+    }
+}
+
+/// Continuity-equation density rate of the fluid rows `0..drho.len()`, with the δ-SPH
+/// density diffusion of form `D` (see [`super::diffusion`]):
+/// `dρ_i/dt = Σ m_j v_ij·∇W_ij + δ h c Σ ψ_ij (x_ji·∇W_ij)/r² · m_j/ρ_j`.
+/// Fills `cache` with the kernel gradient factors (reads them from it when `CACHED`); `xr`
+/// must hold positions and densities.
+///
+/// The solver evaluates it with the half-step velocities and advances ρ with the positions
+/// (not with the velocities), which keeps the ρ–v acoustic coupling symplectic; kicking ρ
+/// together with v would integrate it by forward Euler and let surface particles blow up
+/// within a few hundred steps (see [`super::DensityUpdate`]).
+pub fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
+    k: P,
+    diffusion: D,
+    p: &SphParams,
+    c: Continuity<'_>,
     cache: &mut PairCache,
     drho: &mut [f32],
 ) {
-    cache.fit(lists);
+    let Continuity {
+        xr,
+        vel,
+        cutoff,
+        lists,
+    } = c;
+    if !CACHED {
+        cache.fit(lists);
+    }
     let m = p.mass;
-    let c0 = p.speed_of_sound;
-    let delta = p.delta;
+    let dc = p.delta * p.speed_of_sound;
     let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
         let (a, vi, ci) = (xr[i], vel[i], cutoff[i]);
         let (xi, rhoi) = (xyz(a), a.w);
+        let drow = diffusion.row(i, rhoi);
         let mut d = 0.0_f32;
         for (wall, list, g) in [(false, lists.fluid, gf), (true, lists.walls, gw)] {
+            let diffuse = D::ON && (!wall || D::WALLS);
             for (&j, g) in list.row(i).iter().zip(g.iter_mut()) {
                 let j = j as usize;
                 let b = xr[j];
                 let rij = xi - xyz(b);
-                let r2 = rij.length_squared();
-                if r2 <= 0.0 {
-                    *g = 0.0; // coincident points: no well-defined gradient
-                    continue;
-                }
-                let r = r2.sqrt();
-                let gij = k.dw(r, ci, cutoff[j]) / r;
-                *g = gij;
+                let gij = if CACHED {
+                    *g // zero for coincident points
+                } else {
+                    let r2 = rij.length_squared();
+                    if r2 <= 0.0 {
+                        *g = 0.0; // coincident points: no well-defined gradient
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    let gij = k.dw(r, ci, cutoff[j]) / r;
+                    *g = gij;
+                    gij
+                };
                 // v_ij·∇W_ij with ∇W_ij = rij·g.
                 d += m * (vi - vel[j]).dot(rij) * gij;
-                // δ-SPH diffusion between fluid particles only (walls carry no meaningful
-                // density gradient). x_ji·∇W_ij = −r²·g.
-                if delta > 0.0 && !wall {
+                if diffuse {
+                    // x_ji·∇W_ij / r² = −g.
                     let h = k.h(ci, || cutoff[j]);
-                    d += delta * h * c0 * 2.0 * (b.w - rhoi) * (-gij) * (m / b.w);
+                    let psi = diffusion.psi(drow, i, j, rhoi, b.w, -rij);
+                    d += dc * h * psi * (-gij) * (m / b.w);
                 }
             }
         }
@@ -337,7 +428,8 @@ pub fn density_rate<P: PairKernel>(
 }
 
 /// Accelerations of the fluid rows `0..acc.len()`: symmetric pressure gradient, Monaghan
-/// artificial viscosity, laminar viscosity and gravity, from the packed fields and the
+/// artificial viscosity, laminar viscosity (both with wall partners only for no-slip walls)
+/// and gravity, from the packed fields and the
 /// kernel gradients of `cache`. Returns the bounds that set the next time step. `bounds`
 /// is per-chunk scratch kept by the caller.
 #[allow(clippy::too_many_arguments)]
@@ -360,6 +452,9 @@ pub fn fluid_forces<P: PairKernel>(
     let alpha = p.alpha;
     let nu = p.viscosity;
     let g = p.gravity;
+    // Free slip: walls take no part in the viscous terms; no slip: they do, with the
+    // extrapolated velocity the wall pass packed into `vp`.
+    let wall_viscous = p.slip == Slip::NoSlip;
     let (xr, vp) = (&packed.xr, &packed.vp);
     acc.par_chunks_mut(CHUNK_ROWS)
         .zip(bounds.par_iter_mut())
@@ -370,9 +465,9 @@ pub fn fluid_forces<P: PairKernel>(
                 let (xa, va, ci) = (xr[i], vp[i], cutoff[i]);
                 let (xi, rhoi, vi, pi_term) = (xyz(xa), xa.w, xyz(va), va.w);
                 let mut a = Vec3A::ZERO;
-                for (list, gs) in [
-                    (lists.fluid, &cache.fluid[..]),
-                    (lists.walls, &cache.walls[..]),
+                for (list, gs, viscous) in [
+                    (lists.fluid, &cache.fluid[..], true),
+                    (lists.walls, &cache.walls[..], wall_viscous),
                 ] {
                     let start = list.offsets()[i] as usize;
                     let row = list.row(i);
@@ -391,13 +486,13 @@ pub fn fluid_forces<P: PairKernel>(
                         let mut coef = pi_term + vb.w;
                         // Monaghan artificial viscosity, acting only on approaching pairs
                         // (min instead of a branch: the sign of vr is unpredictable).
-                        if alpha > 0.0 {
+                        if alpha > 0.0 && viscous {
                             let mu = h * vr.min(0.0) / (r2 + eps);
                             coef += -alpha * c0 * mu / (0.5 * (rhoi + rhoj));
                         }
                         a -= grad * (m * coef);
                         // Laminar viscosity (Morris et al. 1997).
-                        if nu > 0.0 {
+                        if nu > 0.0 && viscous {
                             let s =
                                 m * nu * (rhoi + rhoj) / (rhoi * rhoj) * rij.dot(grad) / (r2 + eps);
                             a += vij * s;

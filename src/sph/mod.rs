@@ -3,6 +3,7 @@
 //! neighbours were found; it receives flat interaction lists.
 
 pub mod boundary;
+pub mod diffusion;
 pub mod eos;
 pub mod forces;
 pub mod kernel;
@@ -11,6 +12,7 @@ pub mod timestep;
 use glam::Vec3A;
 use serde::{Deserialize, Serialize};
 
+pub use diffusion::DensityDiffusion;
 pub use kernel::{CubicSpline, Kernel, KernelKind, WendlandC2};
 
 /// How densities are obtained.
@@ -36,6 +38,58 @@ impl DensityMode {
     }
 }
 
+/// How a step advances the density of the continuity equation (`time.density_update`), within
+/// the velocity Verlet (kick-drift-kick) step `v += ½dt·a; x += dt·v; forces; v += ½dt·a`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DensityUpdate {
+    /// Time-symmetric: half a step at the old positions before the drift and half at the new
+    /// ones after it, both with the half-step velocities,
+    /// `ρ += ½dt·D(x^n, v^½); x += dt·v^½; ρ += ½dt·D(x^{n+1}, v^½)`. ρ is then a second
+    /// position-like variable of the Verlet step: second order and time-reversible (up to the
+    /// dissipative terms). The first half reuses the kernel gradients of the last force pass.
+    #[default]
+    Split,
+    /// The whole step at the new positions, `ρ += dt·D(x^{n+1}, v^½)`: first order in the
+    /// ρ–x coupling (the error is ½dt²·∂D/∂x·v per step), symplectic in the ρ–v acoustic pair;
+    /// one pair pass fewer.
+    End,
+}
+
+impl DensityUpdate {
+    /// Name used in files, flags and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            DensityUpdate::Split => "split",
+            DensityUpdate::End => "end",
+        }
+    }
+}
+
+/// The wall condition of the viscous terms (`tank.slip`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Slip {
+    /// Free slip: no viscous term (artificial or laminar) between fluid and wall particles,
+    /// so walls exert no tangential drag; the wall pressure alone keeps fluid out.
+    #[default]
+    Free,
+    /// No slip: the viscous terms see each wall particle moving with the velocity
+    /// `2·v_wall − ṽ`, ṽ the Shepard average of its fluid neighbours' velocities (Adami, Hu &
+    /// Adams 2012), which makes the fluid velocity vanish at the wall face.
+    NoSlip,
+}
+
+impl Slip {
+    /// Name used in files, flags and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Slip::Free => "free",
+            Slip::NoSlip => "no_slip",
+        }
+    }
+}
+
 /// Physical and numerical constants of a run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SphParams {
@@ -53,8 +107,14 @@ pub struct SphParams {
     pub kernel: KernelKind,
     /// Density by continuity or summation.
     pub density: DensityMode,
-    /// δ-SPH density diffusion coefficient (Molteni & Colagrossi); 0 = off.
+    /// How the continuity equation's density is advanced within a step.
+    pub density_update: DensityUpdate,
+    /// The density-diffusion form of the continuity equation.
+    pub diffusion: DensityDiffusion,
+    /// δ of the density diffusion.
     pub delta: f32,
+    /// What the viscous terms see at a wall.
+    pub slip: Slip,
     /// CFL number of the adaptive step.
     pub cfl: f32,
     /// Fixed time step (s); `None` = adaptive.

@@ -9,7 +9,7 @@ use crate::bench::calibrate::Calibration;
 use crate::neighbors::{Method, NeighborSettings, count_for_radius, radius_for_count};
 use crate::scenario::Scenario;
 use crate::solver::PHASE_NAMES;
-use crate::sph::{DensityMode, KernelKind};
+use crate::sph::{DensityDiffusion, DensityMode, KernelKind, Slip};
 use egui::{Color32, DragValue, Response, RichText, Sense, Ui, vec2};
 use std::path::{Path, PathBuf};
 
@@ -74,6 +74,10 @@ pub struct ParamEdit {
     pub kernel: KernelKind,
     /// Density mode.
     pub density: DensityMode,
+    /// Density-diffusion form.
+    pub diffusion: DensityDiffusion,
+    /// Wall condition of the viscous terms.
+    pub slip: Slip,
     /// Speed of sound (m/s).
     pub speed_of_sound: f32,
     /// Artificial viscosity α.
@@ -147,6 +151,8 @@ impl PanelState {
             params: ParamEdit {
                 kernel: s.sph.kernel,
                 density: s.sph.density,
+                diffusion: s.sph.density_diffusion,
+                slip: s.tank.slip,
                 speed_of_sound: s.fluid.speed_of_sound,
                 alpha: s.fluid.alpha,
                 viscosity: s.fluid.viscosity,
@@ -216,6 +222,8 @@ impl PanelState {
             self.params = ParamEdit {
                 kernel: p.kernel,
                 density: p.density,
+                diffusion: p.diffusion,
+                slip: p.slip,
                 speed_of_sound: p.speed_of_sound,
                 alpha: p.alpha,
                 viscosity: p.viscosity,
@@ -502,6 +510,20 @@ fn params_ui(ui: &mut Ui, state: &mut PanelState) {
             ui.radio_value(&mut p.density, DensityMode::Summation, "summation");
         });
         ui.end_row();
+        ui.label("density diffusion");
+        ui.horizontal(|ui| {
+            for d in DensityDiffusion::ALL {
+                ui.radio_value(&mut p.diffusion, d, d.name())
+                    .on_hover_text(d.citation());
+            }
+        });
+        ui.end_row();
+        ui.label("walls");
+        ui.horizontal(|ui| {
+            ui.radio_value(&mut p.slip, Slip::Free, "free slip");
+            ui.radio_value(&mut p.slip, Slip::NoSlip, "no slip");
+        });
+        ui.end_row();
         ui.label("speed of sound");
         let r = ui.add(
             DragValue::new(&mut p.speed_of_sound)
@@ -545,6 +567,12 @@ fn params_ui(ui: &mut Ui, state: &mut PanelState) {
     }
     if p.density != state.params.density {
         state.outbox.push(Command::SetDensity(p.density));
+    }
+    if p.diffusion != state.params.diffusion {
+        state.outbox.push(Command::SetDiffusion(p.diffusion));
+    }
+    if p.slip != state.params.slip {
+        state.outbox.push(Command::SetSlip(p.slip));
     }
     state.params = p;
 }

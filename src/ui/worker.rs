@@ -15,7 +15,7 @@ use crate::logging::{self, LogOptions, RerunLogger, level};
 use crate::neighbors::{Method, NeighborSettings};
 use crate::scenario::{self, Scenario};
 use crate::solver::Solver;
-use crate::sph::{DensityMode, KernelKind, SphParams};
+use crate::sph::{DensityDiffusion, DensityMode, KernelKind, Slip, SphParams};
 use rerun::log::LogMsg;
 use rerun::sink::{FileSink, LogSink, SinkFlushError};
 use rerun::{RecordingStream, RecordingStreamBuilder};
@@ -71,6 +71,10 @@ pub enum Command {
     SetKernel(KernelKind),
     /// Continuity or summation density.
     SetDensity(DensityMode),
+    /// The density-diffusion form.
+    SetDiffusion(DensityDiffusion),
+    /// The wall condition of the viscous terms.
+    SetSlip(Slip),
     /// Speed of sound c (m/s).
     SetSpeedOfSound(f32),
     /// Artificial viscosity α.
@@ -630,6 +634,10 @@ impl Thread {
         let p = &self.params;
         s.sph.kernel = p.kernel;
         s.sph.density = p.density;
+        s.sph.density_diffusion = p.diffusion;
+        s.sph.delta = p.delta;
+        s.tank.slip = p.slip;
+        s.time.density_update = p.density_update;
         s.fluid.speed_of_sound = p.speed_of_sound;
         s.fluid.alpha = p.alpha;
         s.fluid.viscosity = p.viscosity;
@@ -728,6 +736,13 @@ impl Thread {
             }
             Command::SetDensity(d) => {
                 self.switch_params(&format!("density to {}", d.name()), |p| p.density = d)
+            }
+            Command::SetDiffusion(d) => self
+                .switch_params(&format!("density diffusion to {}", d.name()), |p| {
+                    p.diffusion = d
+                }),
+            Command::SetSlip(w) => {
+                self.switch_params(&format!("wall slip to {}", w.name()), |p| p.slip = w)
             }
             Command::SetSpeedOfSound(c) => self
                 .switch_params(&format!("speed of sound to {c} m/s"), |p| {

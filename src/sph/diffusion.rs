@@ -1,0 +1,283 @@
+//! δ-SPH density diffusion: a term added to the continuity equation,
+//! `D_i = δ·h·c·Σ_j ψ_ij (x_ji·∇_i W_ij)/r_ij² · V_j`, that damps the high-frequency density
+//! (and pressure) noise of weakly compressible SPH. The published forms differ in ψ_ij:
+//!
+//! - [`molteni2009`] (Molteni & Colagrossi 2009): `ψ_ij = 2(ρ_j − ρ_i)`. It is not zero on a
+//!   hydrostatic density field wherever the kernel support is cut off (the free surface, the
+//!   layer next to a wall it does not see): there it moves density down the hydrostatic
+//!   gradient, at rest.
+//! - [`antuono2010`] (Antuono, Colagrossi, Marrone & Molteni 2010): the renormalised δ-SPH,
+//!   `ψ_ij = 2(ρ_j − ρ_i) − (⟨∇ρ⟩^L_i + ⟨∇ρ⟩^L_j)·x_ji`, with the renormalised density
+//!   gradient `⟨∇ρ⟩^L_i = L_i Σ_j (ρ_j − ρ_i)∇_i W_ij V_j`, `L_i = (Σ_j x_ji ⊗ ∇_i W_ij V_j)⁻¹`:
+//!   zero for any linear density field, truncated support or not.
+//! - [`fourtakas2019`] (Fourtakas, Dominguez, Vacondio & Rogers 2019, DualSPHysics' DDT):
+//!   `ψ_ij = 2[(ρ_j − ρ_i) − (ρ^H_j − ρ^H_i)]`, the hydrostatic part of the density difference
+//!   taken out. The published form writes `ρ^H_j − ρ^H_i = ρ0[(1 + ρ0 g·x_ji/B)^{1/γ} − 1]`,
+//!   the equation of state's slope taken at ρ0; here it is the hydrostatic balance
+//!   `Δp = ρ̄ g·x_ji` through the equation of state's slope at both particles,
+//!   `Δρ^H = ρ̄ g·x_ji·(1/c_i² + 1/c_j²)/2` with `c² = dp/dρ = c0²(ρ/ρ0)^{γ−1}`: the same term to
+//!   first order, without a `powf` per pair, and zero (to the trapezoid rule's third-order
+//!   error) on a hydrostatic column at any depth.
+//!
+//! Which partners take part: fluid ones always. Wall particles take part in
+//! [`fourtakas2019`] only: their density comes from the Adami pressure extrapolation, which
+//! includes the hydrostatic head, so their hydrostatic-corrected difference with the fluid is
+//! zero at rest and the layer next to a wall gets a full support. In the two other forms a
+//! wall's density difference is mostly hydrostatic and would pump density into the floor
+//! layer, so walls are left out as in Molteni & Colagrossi's original.
+
+use super::eos;
+use super::forces::PairKernel;
+use crate::neighbors::NeighborLists;
+use glam::{Mat3A, Vec3A, Vec4};
+use rayon::prelude::*;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+/// The density-diffusion form of the continuity equation (`sph.density_diffusion`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum DensityDiffusion {
+    /// No diffusion term.
+    None,
+    /// Molteni & Colagrossi (2009), `ψ = 2(ρ_j − ρ_i)`.
+    Molteni,
+    /// Antuono et al. (2010), renormalised gradients.
+    Antuono,
+    /// Fourtakas et al. (2019), hydrostatic-corrected (the default: see the README).
+    #[default]
+    Fourtakas,
+}
+
+impl DensityDiffusion {
+    /// Every form, in the order files and the panel list them.
+    pub const ALL: [DensityDiffusion; 4] = [
+        DensityDiffusion::None,
+        DensityDiffusion::Molteni,
+        DensityDiffusion::Antuono,
+        DensityDiffusion::Fourtakas,
+    ];
+
+    /// Name used in files, flags and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            DensityDiffusion::None => "none",
+            DensityDiffusion::Molteni => "molteni",
+            DensityDiffusion::Antuono => "antuono",
+            DensityDiffusion::Fourtakas => "fourtakas",
+        }
+    }
+
+    /// The model's paper, for labels.
+    pub fn citation(self) -> &'static str {
+        match self {
+            DensityDiffusion::None => "off",
+            DensityDiffusion::Molteni => "Molteni & Colagrossi 2009",
+            DensityDiffusion::Antuono => "Antuono et al. 2010",
+            DensityDiffusion::Fourtakas => "Fourtakas et al. 2019",
+        }
+    }
+
+    /// Parse a name.
+    pub fn from_name(s: &str) -> Option<DensityDiffusion> {
+        Self::ALL.into_iter().find(|d| d.name() == s)
+    }
+}
+
+impl std::fmt::Display for DensityDiffusion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Serialize for DensityDiffusion {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+const NAMES: &[&str] = &["none", "molteni", "antuono", "fourtakas"];
+
+impl<'de> Deserialize<'de> for DensityDiffusion {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = DensityDiffusion;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(r#""none", "molteni", "antuono" or "fourtakas""#)
+            }
+            // Files of sphlab 0.1 wrote a switch: `true` was Molteni's form.
+            fn visit_bool<E: serde::de::Error>(self, v: bool) -> Result<Self::Value, E> {
+                Ok(if v {
+                    DensityDiffusion::Molteni
+                } else {
+                    DensityDiffusion::None
+                })
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Self::Value, E> {
+                DensityDiffusion::from_name(v).ok_or_else(|| E::unknown_variant(v, NAMES))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// One form of ψ_ij, evaluated inside the continuity pass.
+pub trait Diffusion: Copy + Send + Sync {
+    /// Whether the term is evaluated at all.
+    const ON: bool = true;
+    /// Whether wall partners take part.
+    const WALLS: bool;
+    /// What the form needs of particle i, computed once per row.
+    type Row: Copy;
+    /// The row values of particle i.
+    fn row(&self, i: usize, rho_i: f32) -> Self::Row;
+    /// `ψ_ij` for partner j (`x_ji = x_j − x_i`).
+    fn psi(&self, row: Self::Row, i: usize, j: usize, rho_i: f32, rho_j: f32, x_ji: Vec3A) -> f32;
+}
+
+/// No diffusion.
+#[derive(Clone, Copy, Debug)]
+pub struct Off;
+
+impl Diffusion for Off {
+    const ON: bool = false;
+    const WALLS: bool = false;
+    type Row = ();
+    #[inline]
+    fn row(&self, _: usize, _: f32) {}
+    #[inline]
+    fn psi(&self, _: (), _: usize, _: usize, _: f32, _: f32, _: Vec3A) -> f32 {
+        0.0
+    }
+}
+
+/// Molteni & Colagrossi (2009).
+pub mod molteni2009 {
+    use super::*;
+
+    /// `ψ_ij = 2(ρ_j − ρ_i)`, fluid partners only.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Molteni2009;
+
+    impl Diffusion for Molteni2009 {
+        const WALLS: bool = false;
+        type Row = ();
+        #[inline]
+        fn row(&self, _: usize, _: f32) {}
+        #[inline]
+        fn psi(&self, _: (), _: usize, _: usize, rho_i: f32, rho_j: f32, _: Vec3A) -> f32 {
+            2.0 * (rho_j - rho_i)
+        }
+    }
+}
+
+/// Antuono, Colagrossi, Marrone & Molteni (2010): the renormalised δ-SPH.
+pub mod antuono2010 {
+    use super::*;
+
+    /// `ψ_ij = 2(ρ_j − ρ_i) − (⟨∇ρ⟩^L_i + ⟨∇ρ⟩^L_j)·x_ji`, fluid partners only; `grad` holds the
+    /// renormalised gradients of [`renormalised_gradient`].
+    #[derive(Clone, Copy, Debug)]
+    pub struct Antuono2010<'a> {
+        /// `⟨∇ρ⟩^L` of every fluid particle.
+        pub grad: &'a [Vec3A],
+    }
+
+    impl Diffusion for Antuono2010<'_> {
+        const WALLS: bool = false;
+        type Row = Vec3A;
+        #[inline]
+        fn row(&self, i: usize, _: f32) -> Vec3A {
+            self.grad[i]
+        }
+        #[inline]
+        fn psi(&self, gi: Vec3A, _: usize, j: usize, rho_i: f32, rho_j: f32, x_ji: Vec3A) -> f32 {
+            2.0 * (rho_j - rho_i) - (gi + self.grad[j]).dot(x_ji)
+        }
+    }
+
+    /// Smallest `det(Σ x_ji ⊗ ∇W_ij V_j)` that is inverted (≈ 1 in a full support, ≈ ½ at a
+    /// flat free surface); below it (a droplet of a few particles) the gradient is taken as
+    /// zero and the form falls back to Molteni's for that particle.
+    pub const MIN_DET: f32 = 1e-2;
+
+    /// The renormalised density gradients `⟨∇ρ⟩^L_i` of the fluid rows `0..grad.len()` over
+    /// their fluid partners; `xr` holds positions and densities, `mass` the particle mass.
+    pub fn renormalised_gradient<P: PairKernel>(
+        k: P,
+        mass: f32,
+        xr: &[Vec4],
+        cutoff: &[f32],
+        fluid: &NeighborLists,
+        grad: &mut [Vec3A],
+    ) {
+        grad.par_iter_mut()
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, out)| {
+                let (xi, rho_i, ci) = (Vec3A::from_vec4(xr[i]), xr[i].w, cutoff[i]);
+                let mut m = Mat3A::ZERO;
+                let mut b = Vec3A::ZERO;
+                for &j in fluid.row(i) {
+                    let j = j as usize;
+                    let (xj, rho_j) = (Vec3A::from_vec4(xr[j]), xr[j].w);
+                    let rij = xi - xj;
+                    let r = rij.length();
+                    if r <= 0.0 {
+                        continue;
+                    }
+                    let gw = rij * (k.dw(r, ci, cutoff[j]) / r * (mass / rho_j)); // ∇_i W_ij V_j
+                    // x_ji ⊗ ∇W: column c is x_ji·(∇W)_c.
+                    m += Mat3A::from_cols(-rij * gw.x, -rij * gw.y, -rij * gw.z);
+                    b += gw * (rho_j - rho_i);
+                }
+                let det = m.determinant();
+                *out = if det > MIN_DET {
+                    m.inverse() * b
+                } else {
+                    Vec3A::ZERO
+                };
+            });
+    }
+}
+
+/// Fourtakas, Dominguez, Vacondio & Rogers (2019): the hydrostatic-corrected δ-SPH.
+pub mod fourtakas2019 {
+    use super::*;
+
+    /// `ψ_ij = 2[(ρ_j − ρ_i) − ρ̄ g·x_ji (1/c_i² + 1/c_j²)/2]`, fluid and wall partners.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Fourtakas2019 {
+        /// ρ0.
+        pub rho0: f32,
+        /// 1/c0².
+        pub inv_c0_sq: f32,
+        /// Gravity.
+        pub gravity: Vec3A,
+    }
+
+    impl Fourtakas2019 {
+        /// `1/c² = (ρ0/ρ)^{γ−1}/c0²`, the inverse slope of the Tait equation of state.
+        #[inline]
+        fn inv_c_sq(&self, rho: f32) -> f32 {
+            debug_assert_eq!(eos::GAMMA, 7.0);
+            let y = self.rho0 / rho;
+            let y3 = y * y * y;
+            y3 * y3 * self.inv_c0_sq
+        }
+    }
+
+    impl Diffusion for Fourtakas2019 {
+        const WALLS: bool = true;
+        type Row = f32;
+        #[inline]
+        fn row(&self, _: usize, rho_i: f32) -> f32 {
+            self.inv_c_sq(rho_i)
+        }
+        #[inline]
+        fn psi(&self, inv_ci: f32, _: usize, _: usize, rho_i: f32, rho_j: f32, x_ji: Vec3A) -> f32 {
+            let dp_h = 0.5 * (rho_i + rho_j) * self.gravity.dot(x_ji);
+            let drho_h = dp_h * 0.5 * (inv_ci + self.inv_c_sq(rho_j));
+            2.0 * ((rho_j - rho_i) - drho_h)
+        }
+    }
+}
