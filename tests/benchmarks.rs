@@ -96,19 +96,21 @@ fn coarse_dam_break_front_follows_martin_moyce() {
 }
 
 /// A reduced stability map: a moderate CFL completes for both methods, an absurd one is
-/// detected as a blow-up (with step, particle and cause) rather than crashing.
+/// detected as a blow-up (with step, particle and cause) rather than crashing. The falling
+/// column at dx = 1 cm over 0.3 s: CFL 2.0 blew up at t = 0.02 s (rcut) and 0.25 s (knn) when
+/// measured (the still tank no longer does at CFL 2 since the split density update).
 #[test]
 fn reduced_stability_map() {
     let s = scenario::load(
-        Path::new("scenarios/hydrostatic.toml"),
+        Path::new("scenarios/dam_break.toml"),
         &["spacing=0.01".to_string()],
     )
     .unwrap();
     let plan = stress::StressPlan {
-        scenarios: vec![(s, 0.15)],
+        scenarios: vec![(s, 0.3)],
         variants: PAPER_VARIANTS[..2].to_vec(),
         kernels: vec![KernelKind::Cubic],
-        cfls: vec![0.2, 1.9],
+        cfls: vec![0.2, 2.0],
         sounds: vec![Sound::Paper],
     };
     let dir = tempfile::tempdir().unwrap();
@@ -121,7 +123,7 @@ fn reduced_stability_map() {
             assert_eq!(r.escaped, 0);
             assert!(r.max_density_dev < 0.05);
         } else {
-            let f = r.failure.as_deref().expect("CFL 1.9 must blow up");
+            let f = r.failure.as_deref().expect("CFL 2.0 must blow up");
             assert!(
                 f.contains("blew up at step") && f.contains("likely cause"),
                 "{f}"

@@ -159,6 +159,8 @@ pub struct RunResult {
     pub particles: usize,
     /// Steps.
     pub steps: u64,
+    /// Fluid particles that leaked through a wall.
+    pub escaped: usize,
     /// Wall time (s).
     pub wall: f64,
     /// (RMS, max) of Z and of H without shift.
@@ -249,6 +251,7 @@ pub fn run(
                 resolution: res,
                 particles: solver.particles.n_fluid,
                 steps: solver.step,
+                escaped: solver.escaped,
                 wall,
                 err: [(ez.0, ez.1), (eh.0, eh.1)],
                 shift,
@@ -275,9 +278,18 @@ pub fn run(
             continue;
         };
         let reference = results[fi].curves.clone();
+        // The front and the column height over the experiment's window (the front runs
+        // along the floor until T = 3.33, before it reaches the far wall), the energy and the
+        // floor pressure over the whole run.
+        let window = [
+            refs.front.iter().map(|p| p.0).fold(0.0, f64::max),
+            refs.height.iter().map(|p| p.0).fold(0.0, f64::max),
+            f64::INFINITY,
+            f64::INFINITY,
+        ];
         for r in results.iter_mut() {
             if r.variant == *v && r.resolution != finest {
-                r.self_err = Some(r.curves.difference(&reference));
+                r.self_err = Some(r.curves.difference(&reference, window));
             }
         }
     }
@@ -295,6 +307,7 @@ pub fn run(
         "Z_rms_shifted",
         "H_rms_shifted",
         "points compared (Z, H)",
+        "leaked",
         "ended",
     ]);
     for r in &results {
@@ -315,6 +328,7 @@ pub fn run(
                 "{}/{}, {}/{}",
                 r.compared[0].0, r.compared[0].1, r.compared[1].0, r.compared[1].1
             ),
+            r.escaped.to_string(),
             r.stopped.clone().unwrap_or_else(|| "completed".into()),
         ]);
     }
@@ -492,8 +506,9 @@ fn convergence_report(
     )?;
     Ok(format!(
         "## Self-convergence\n\nRMS difference of each run's curves from the finest run of its variant over the \
-         finest run's samples: surge front Z(T), column height H(τ), kinetic energy over the finest run's maximum, \
-         floor pressure over ρ0·g·2a; `order_*` is the observed order ln(e_k/e_k+1)/ln(r_k+1/r_k) between a \
+         finest run's samples: surge front Z(T) and column height H(τ) over the experiment's window (T ≤ 3.33, τ ≤ 7.4: \
+         the front runs along the floor, before it reaches the far wall), kinetic energy over the finest run's maximum and \
+         floor pressure over ρ0·g·2a over the whole run; `order_*` is the observed order ln(e_k/e_k+1)/ln(r_k+1/r_k) between a \
          resolution and the next.\n\n{}\n",
         t.markdown()
     ))
@@ -532,8 +547,9 @@ impl SelfCurves {
     }
 
     /// RMS difference of each curve from `fine`'s, at `fine`'s sample points within both
-    /// runs; the kinetic energy relative to `fine`'s largest.
-    pub fn difference(&self, fine: &SelfCurves) -> [f64; 4] {
+    /// runs and up to `until[q]` on the curve's abscissa; the kinetic energy relative to
+    /// `fine`'s largest.
+    pub fn difference(&self, fine: &SelfCurves, until: [f64; 4]) -> [f64; 4] {
         let mut e = [f64::NAN; 4];
         for q in 0..4 {
             let (fx, fy) = &fine.series[q];
@@ -544,7 +560,7 @@ impl SelfCurves {
                 1.0
             };
             let (mut sum, mut n) = (0.0, 0usize);
-            for (&t, &v) in fx.iter().zip(fy) {
+            for (&t, &v) in fx.iter().zip(fy).filter(|(t, _)| **t <= until[q]) {
                 if let Some(s) = interp(x, y, t) {
                     sum += ((s - v) / scale).powi(2);
                     n += 1;

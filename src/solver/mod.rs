@@ -22,7 +22,7 @@ use crate::par;
 use crate::scenario::Scenario;
 use crate::scenario::build::{self, Scene};
 use crate::sph::timestep::{self, StepBounds};
-use crate::sph::{DensityMode, DensityUpdate, SphParams, boundary, forces};
+use crate::sph::{DensityMode, DensityUpdate, Slip, SphParams, boundary, forces};
 use crate::with_pair_kernel;
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -238,7 +238,10 @@ impl Solver {
     }
 
     /// Forces of the initial state, so the first kick has accelerations, and the first step.
+    /// Twice: the density pass reads the walls' densities of the pass before (in a run, the
+    /// last step's), which the first pass extrapolates from the initial fluid.
     fn prime(&mut self) {
+        self.force_density(0.0);
         self.force_density(0.0);
         self.dt = self.next_dt();
         self.initial_dt = self.dt;
@@ -667,6 +670,8 @@ impl Solver {
             };
             boundary::wall_pressure(k, params, fields, &search.wall_lists, walls, &mut s.walls);
             {
+                let free_slip = params.slip == Slip::Free;
+                let (tmin, tmax) = (self.geometry.tank_min, self.geometry.tank_max);
                 let pressure = par::DisjointSlots::new(&mut p.pressure);
                 let rho = par::DisjointSlots::new(&mut p.rho);
                 let xr = par::DisjointSlots::new(&mut s.packed.xr);
@@ -678,13 +683,21 @@ impl Solver {
                     .for_each(|(&w, ws)| {
                         let (pw, rw) = (ws.pressure, ws.density);
                         let w = w as usize;
+                        // Free slip: the artificial viscosity mirrors the fluid velocity in
+                        // the wall's inward normal, towards the nearest point of the tank.
+                        let v = if free_slip {
+                            let x = p.pos[w];
+                            (x.clamp(tmin, tmax) - x).normalize_or_zero()
+                        } else {
+                            ws.velocity
+                        };
                         // SAFETY: the wall rows are distinct, and the fluid's slots
                         // (below them) are not touched here.
                         unsafe {
                             pressure.set(w, pw);
                             rho.set(w, rw);
                             xr.set(w, p.pos[w].extend(rw));
-                            vp.set(w, ws.velocity.extend(pw / (rw * rw)));
+                            vp.set(w, v.extend(pw / (rw * rw)));
                         }
                     });
             }

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 pub struct WallState {
     /// Pressure (Pa).
     pub pressure: f32,
-    /// Density from the equation of state (kg/m³).
+    /// Density from the equation of state at the unclamped extrapolated pressure (kg/m³).
     pub density: f32,
     /// Velocity seen by the viscous terms (zero for free-slip walls).
     pub velocity: Vec3A,
@@ -69,12 +69,15 @@ pub fn wall_pressure<P: PairKernel>(
                     sum_v += f.vel[j] * wt;
                 }
             }
-            let pw = if sum_w > 0.0 {
-                // Clamped at zero: a wall that pulls fluid towards it would glue splashes on.
-                ((sum_p + g.dot(sum_rho_r)) / sum_w).max(0.0)
+            let extrapolated = if sum_w > 0.0 {
+                (sum_p + g.dot(sum_rho_r)) / sum_w
             } else {
                 0.0
             };
+            // The pressure is clamped at zero: a wall that pulls fluid towards it would glue
+            // splashes on. The density is not: it only enters the density diffusion, which
+            // must see the hydrostatic field continued into the wall, also above the surface.
+            let pw = extrapolated.max(0.0);
             let velocity = if no_slip && sum_w > 0.0 {
                 -sum_v / sum_w
             } else {
@@ -82,7 +85,7 @@ pub fn wall_pressure<P: PairKernel>(
             };
             *o = WallState {
                 pressure: pw,
-                density: eos::density(pw, p.rho0, b),
+                density: eos::density(extrapolated, p.rho0, b),
                 velocity,
             };
         });

@@ -428,8 +428,8 @@ pub fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
 }
 
 /// Accelerations of the fluid rows `0..acc.len()`: symmetric pressure gradient, Monaghan
-/// artificial viscosity, laminar viscosity (both with wall partners only for no-slip walls)
-/// and gravity, from the packed fields and the
+/// artificial viscosity, laminar viscosity (with wall partners only for no-slip walls; at
+/// free-slip walls the artificial viscosity sees only the normal approach) and gravity, from the packed fields and the
 /// kernel gradients of `cache`. Returns the bounds that set the next time step. `bounds`
 /// is per-chunk scratch kept by the caller.
 #[allow(clippy::too_many_arguments)]
@@ -452,9 +452,9 @@ pub fn fluid_forces<P: PairKernel>(
     let alpha = p.alpha;
     let nu = p.viscosity;
     let g = p.gravity;
-    // Free slip: walls take no part in the viscous terms; no slip: they do, with the
-    // extrapolated velocity the wall pass packed into `vp`.
-    let wall_viscous = p.slip == Slip::NoSlip;
+    // What a wall partner's `vp` holds: its extrapolated velocity (no slip) or its inward
+    // unit normal (free slip), see `Slip`.
+    let free_slip = p.slip == Slip::Free;
     let (xr, vp) = (&packed.xr, &packed.vp);
     acc.par_chunks_mut(CHUNK_ROWS)
         .zip(bounds.par_iter_mut())
@@ -465,10 +465,11 @@ pub fn fluid_forces<P: PairKernel>(
                 let (xa, va, ci) = (xr[i], vp[i], cutoff[i]);
                 let (xi, rhoi, vi, pi_term) = (xyz(xa), xa.w, xyz(va), va.w);
                 let mut a = Vec3A::ZERO;
-                for (list, gs, viscous) in [
-                    (lists.fluid, &cache.fluid[..], true),
-                    (lists.walls, &cache.walls[..], wall_viscous),
+                for (list, gs, wall) in [
+                    (lists.fluid, &cache.fluid[..], false),
+                    (lists.walls, &cache.walls[..], true),
                 ] {
+                    let mirrored = wall && free_slip;
                     let start = list.offsets()[i] as usize;
                     let row = list.row(i);
                     for (&j, &gij) in row.iter().zip(&gs[start..start + row.len()]) {
@@ -478,7 +479,14 @@ pub fn fluid_forces<P: PairKernel>(
                         let r2 = rij.length_squared();
                         let grad = rij * gij; // zero for coincident points
                         let rhoj = xb.w;
-                        let vij = vi - xyz(vb);
+                        // Free slip: the wall particle moves as i's mirror image, so only the
+                        // normal part of i's velocity is relative (no tangential drag).
+                        let vij = if mirrored {
+                            let n = xyz(vb);
+                            n * (2.0 * vi.dot(n))
+                        } else {
+                            vi - xyz(vb)
+                        };
                         let vr = vij.dot(rij);
                         let h = k.h(ci, || cutoff[j]);
                         let eps = 0.01 * h * h;
@@ -486,13 +494,13 @@ pub fn fluid_forces<P: PairKernel>(
                         let mut coef = pi_term + vb.w;
                         // Monaghan artificial viscosity, acting only on approaching pairs
                         // (min instead of a branch: the sign of vr is unpredictable).
-                        if alpha > 0.0 && viscous {
+                        if alpha > 0.0 {
                             let mu = h * vr.min(0.0) / (r2 + eps);
                             coef += -alpha * c0 * mu / (0.5 * (rhoi + rhoj));
                         }
                         a -= grad * (m * coef);
                         // Laminar viscosity (Morris et al. 1997).
-                        if nu > 0.0 && viscous {
+                        if nu > 0.0 && !mirrored {
                             let s =
                                 m * nu * (rhoi + rhoj) / (rhoi * rhoj) * rij.dot(grad) / (r2 + eps);
                             a += vij * s;

@@ -70,13 +70,16 @@ impl DensityUpdate {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Slip {
-    /// Free slip: no viscous term (artificial or laminar) between fluid and wall particles,
-    /// so walls exert no tangential drag; the wall pressure alone keeps fluid out.
-    #[default]
+    /// Free slip: walls exert no tangential drag. The laminar term has no fluid–wall pairs;
+    /// the artificial viscosity sees each wall particle moving as the mirror image of the
+    /// fluid particle, `v_w = v_i − 2(v_i·n)n` (n the wall's inward normal), so it damps only
+    /// the approach along the normal.
     Free,
     /// No slip: the viscous terms see each wall particle moving with the velocity
     /// `2·v_wall − ṽ`, ṽ the Shepard average of its fluid neighbours' velocities (Adami, Hu &
-    /// Adams 2012), which makes the fluid velocity vanish at the wall face.
+    /// Adams 2012), which makes the fluid velocity vanish at the wall face. The default: with
+    /// free slip a few particles leak through the far wall of the coarse dam break's impact.
+    #[default]
     NoSlip,
 }
 
