@@ -62,8 +62,9 @@ fn rest_rates(method: &str, form: DensityDiffusion) -> (f64, f64, f64) {
 /// Every form is zero (to round-off) in the bulk of a hydrostatic lattice; Molteni's form
 /// is not at the free surface and next to the floor, where its support is cut off, and the
 /// hydrostatic-consistent forms (Antuono 2010, Fourtakas 2019) stay at round-off there too.
-/// Tolerance: the bulk and the consistent forms below 1% of Molteni's largest rate at the
-/// surface (the f32 round-off of ρ differences of ≈ 0.4 kg/m³ per spacing is ≈ 1e-4 of them).
+/// Measured (kg/m³/s, rcut; knn alike): Molteni 0.25 in the bulk, 68 at the surface, 66 on the
+/// floor; Antuono 0.024, 0.036, 0.047; Fourtakas 0.046, 0.072, 0.30. Tolerance: below 1% of
+/// Molteni's largest rate.
 #[test]
 fn each_density_diffusion_form_is_zero_at_rest_where_it_should_be() {
     for method in ["rcut", "knn"] {

@@ -367,7 +367,7 @@ pub fn run(
                 .zip(a_ke)
                 .map(|(b, a)| (b.1 - a.1).abs() / scale)
                 .fold(0.0, f64::max);
-        diffs.push((r.variant.label, d));
+        diffs.push((r.variant.label, fin[0].variant.label, d));
     }
     plot::lines(
         &out.join("energy.png"),
@@ -391,9 +391,9 @@ pub fn run(
         machine(),
         t.markdown()
     );
-    for (l, d) in &diffs {
+    for (l, first, d) in &diffs {
         md += &format!(
-            "Kinetic energy, largest difference of {l} from A (relative to A's maximum) at a/{finest}: {:.2}%\n\n",
+            "Kinetic energy, largest difference of {l} from {first} (relative to {first}'s maximum) at a/{finest}: {:.2}%\n\n",
             100.0 * d
         );
     }
