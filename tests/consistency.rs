@@ -235,12 +235,12 @@ fn still_tank(method: &str, form: &str) -> (Vec<f64>, f64, f64) {
 
 /// The still tank keeps its floor pressure at ρ0·g·d = 981 Pa for 3 s at the coarse
 /// dx = 1 cm (10 particles deep), both methods, after the start-up transient (t ≥ 1 s; the
-/// transient reaches 4.5% with rcut and 27% with knn in the first 0.1 s, whose per-particle
-/// cut-offs start out of balance at the surface and the walls). Measured from t = 1 s:
-/// Fourtakas 1.8% (rcut) and 1.6% (knn), Antuono 2.0% and 1.4%: tolerance 2.5%; no
-/// diffusion 4.7% and 4.7% (its pressure keeps ringing): tolerance 6%. At dx = 5 mm the
-/// consistent forms stay within 0.7% (`sphlab bench still`, README). Molteni's form drains the
-/// bottom layer: 826 Pa (rcut) and 819 Pa (knn) at 3 s; asserted below 95% of 981 Pa.
+/// transient reaches 1.5% with rcut and 26% with knn in the first 0.1 s, whose per-particle
+/// cut-offs start out of balance at the surface and the walls). Measured from t = 1 s
+/// (`sphlab bench still --spacings 0.01`): Fourtakas 1.22% (rcut) and 1.21% (knn), Antuono
+/// 0.84% and 1.83%: tolerance 2.5%; no diffusion 2.60% and 4.41% (its pressure keeps
+/// ringing): tolerance 6%. Molteni's form drains the bottom layer: 0.842 and 0.840 of 981 Pa
+/// at 3 s; asserted below 0.95.
 #[test]
 fn the_still_tank_keeps_its_floor_pressure() {
     let want = 1000.0 * 9.81 * 0.1;

@@ -488,22 +488,7 @@ fn convergence_report(
         ));
     }
     t.write(out, "convergence").map_err(|e| e.to_string())?;
-    plot::lines(
-        &out.join("convergence.png"),
-        "self-convergence: RMS difference from the finest run",
-        "resolution a/dx",
-        "RMS difference (Z, H, KE/KE_max, p/(rho0 g 2a))",
-        &conv_lines,
-        Scale::LogLog,
-    )?;
-    plot::lines(
-        &out.join("pareto_self.png"),
-        "dam break: wall time against front error",
-        "wall time (s)",
-        "RMS error of Z = x/a",
-        &pareto,
-        Scale::LogLog,
-    )?;
+    convergence_plots(&conv_lines, &pareto, out)?;
     Ok(format!(
         "## Self-convergence\n\nRMS difference of each run's curves from the finest run of its variant over the \
          finest run's samples: surge front Z(T) and column height H(τ) over the experiment's window (T ≤ 3.33, τ ≤ 7.4: \
@@ -512,6 +497,103 @@ fn convergence_report(
          resolution and the next.\n\n{}\n",
         t.markdown()
     ))
+}
+
+/// Draw `convergence.png` (self-convergence errors against resolution) and
+/// `pareto_self.png` (wall time against the front's errors).
+fn convergence_plots(conv: &[Line], pareto: &[Line], out: &Path) -> Result<(), String> {
+    plot::lines(
+        &out.join("convergence.png"),
+        "self-convergence: RMS difference from the finest run",
+        "resolution a/dx",
+        "RMS difference (Z, H, KE/KE_max, p/(rho0 g 2a))",
+        conv,
+        Scale::LogLog,
+    )?;
+    plot::lines(
+        &out.join("pareto_self.png"),
+        "dam break: wall time against front error",
+        "wall time (s)",
+        "RMS error of Z = x/a",
+        pareto,
+        Scale::LogLog,
+    )
+}
+
+/// Redraw `convergence.png` and `pareto_self.png` from the `convergence.csv` and
+/// `accuracy.csv` in `dir` (of one run, or rows of several runs appended to each other).
+fn replot_convergence(dir: &Path) -> Result<(), String> {
+    let read = |name: &str| -> Result<Vec<Vec<String>>, String> {
+        let path = dir.join(name);
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        Ok(text
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| l.split(',').map(|c| c.trim().to_string()).collect())
+            .collect())
+    };
+    let conv = read("convergence.csv")?;
+    let acc = read("accuracy.csv")?;
+    let col = |rows: &[Vec<String>], name: &str| {
+        rows.first()
+            .and_then(|h| h.iter().position(|c| c == name))
+            .ok_or_else(|| format!("{}: no column `{name}`", dir.display()))
+    };
+    let num = |row: &[String], c: usize| row.get(c).and_then(|v| v.parse::<f64>().ok());
+    let (cv, cr, cw) = (
+        col(&conv, "variant")?,
+        col(&conv, "resolution (a/dx)")?,
+        col(&conv, "wall_s")?,
+    );
+    const COLS: [(&str, &str); 4] = [
+        ("Z_self_rms", "Z"),
+        ("H_self_rms", "H"),
+        ("KE_self_rms", "KE"),
+        ("p_self_rms", "p_floor"),
+    ];
+    let (av, aw, az) = (
+        col(&acc, "variant")?,
+        col(&acc, "wall_s")?,
+        col(&acc, "Z_rms_shifted")?,
+    );
+    let (mut lines, mut pareto) = (Vec::new(), Vec::new());
+    for v in &PAPER_VARIANTS {
+        let rows: Vec<&Vec<String>> = conv.iter().skip(1).filter(|r| r[cv] == v.label).collect();
+        if rows.is_empty() {
+            continue;
+        }
+        for (name, short) in COLS {
+            let c = col(&conv, name)?;
+            lines.push(Line {
+                label: format!("{} {short}", v.label),
+                points: rows
+                    .iter()
+                    .filter_map(|r| Some((num(r, cr)?, num(r, c)?)))
+                    .collect(),
+                markers: true,
+            });
+        }
+        pareto.push(Line {
+            label: format!("{}, front against the finest run", v.describe()),
+            points: rows
+                .iter()
+                .filter_map(|r| Some((num(r, cw)?, num(r, col(&conv, "Z_self_rms").ok()?)?)))
+                .collect(),
+            markers: true,
+        });
+        pareto.push(Line {
+            label: format!("{}, front against Martin & Moyce (shifted)", v.describe()),
+            points: acc
+                .iter()
+                .skip(1)
+                .filter(|r| r[av] == v.label)
+                .filter_map(|r| Some((num(r, aw)?, num(r, az)?)))
+                .collect(),
+            markers: true,
+        });
+    }
+    convergence_plots(&lines, &pareto, dir)
 }
 
 /// Observed order of convergence between errors `e1` at resolution `r1` and `e2` at `r2`.
@@ -614,8 +696,12 @@ pub fn pareto_plot(pts: &[ParetoPoint], path: &Path) -> Result<(), String> {
     )
 }
 
-/// Redraw `pareto.png` from the `accuracy.csv` of an earlier run in `dir`.
+/// Redraw `pareto.png` (and, when the run wrote `convergence.csv`, `convergence.png` and
+/// `pareto_self.png`) from the CSV files of an earlier run in `dir`.
 pub fn replot(dir: &Path) -> Result<(), String> {
+    if dir.join("convergence.csv").exists() {
+        replot_convergence(dir)?;
+    }
     let path = dir.join("accuracy.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| {
         format!(

@@ -59,7 +59,18 @@ fn bounds(lines: &[Line], log: bool) -> (f64, f64, f64, f64) {
         return (0.0, 1.0, 0.0, 1.0);
     }
     if log {
-        (x0 / 1.3, x1 * 1.3, y0 / 1.3, y1 * 1.3)
+        // A log axis labels only decades: span at least one, so that the axis has labels.
+        let decade = |lo: f64, hi: f64| {
+            let (lo, hi) = (lo / 1.3, hi * 1.3);
+            if hi / lo < 10.0 {
+                let mid = (lo * hi).sqrt();
+                (mid / 10f64.sqrt() * 0.99, mid * 10f64.sqrt() * 1.01)
+            } else {
+                (lo, hi)
+            }
+        };
+        let ((x0, x1), (y0, y1)) = (decade(x0, x1), decade(y0, y1));
+        (x0, x1, y0, y1)
     } else {
         let dx = (x1 - x0).max(1e-12) * 0.05;
         let dy = (y1 - y0).max(1e-12) * 0.08;
