@@ -127,125 +127,172 @@ pub struct Control {
     pub stop: Arc<AtomicBool>,
 }
 
-/// Run `solver` to the end condition, sampling `series` and notifying `observers`.
-pub fn run(
-    solver: &mut Solver,
-    ctl: &Control,
-    series: &mut Series,
-    observers: &mut [&mut dyn Observer],
-) -> Outcome {
-    let mut outcome = Outcome::default();
-    series.sample(solver);
-    for o in observers.iter_mut() {
-        o.started(solver);
-    }
-    let mut next_sample = solver.time + ctl.sample_interval;
-    let done = |s: &Solver| match ctl.end {
-        End::Time(t) => s.time >= t - 1e-12,
-        End::Steps(n) => s.step >= n,
-    };
-    while !done(solver) {
-        if ctl.stop.load(Ordering::Relaxed) {
-            outcome.interrupted = true;
-            break;
-        }
-        let result = solver.step();
-        let last = done(solver) || result.is_err();
-        let sampled = last || solver.time >= next_sample - 1e-12;
-        if sampled {
-            series.sample(solver);
-            while next_sample <= solver.time + 1e-12 {
-                next_sample += ctl.sample_interval.max(1e-300);
-                if ctl.sample_interval == 0.0 {
-                    next_sample = solver.time;
-                    break;
-                }
-            }
-        }
-        let t = std::time::Instant::now();
-        for o in observers.iter_mut() {
-            o.stepped(solver, sampled);
-        }
-        outcome.observer_time += t.elapsed().as_secs_f64();
-        if let Err(b) = result {
-            outcome.blew_up = Some(b);
-            break;
-        }
-    }
-    outcome.completed = outcome.blew_up.is_none() && !outcome.interrupted;
-    let t = std::time::Instant::now();
-    for o in observers.iter_mut() {
-        o.finished(solver, &outcome);
-    }
-    outcome.observer_time += t.elapsed().as_secs_f64();
-    outcome
-}
-
-/// One run of a lockstep pair: its solver, series and observers.
+/// One solver of a run: its series (if it keeps one) and its observers.
 pub struct Lane<'a> {
     /// The solver.
     pub solver: &'a mut Solver,
-    /// Its sampled series.
-    pub series: &'a mut Series,
+    /// Its sampled series; `None` = not sampled (the panel).
+    pub series: Option<&'a mut Series>,
     /// Its observers.
     pub observers: Vec<&'a mut dyn Observer>,
 }
 
-/// Run several solvers in lockstep by simulated time (the one behind steps next), so that
-/// their frames line up on the `sim_time` timeline. Stops all when one blows up or the
-/// stop flag is set.
-pub fn run_lockstep(lanes: &mut [Lane<'_>], ctl: &Control) -> Vec<Outcome> {
-    let mut outcomes = vec![Outcome::default(); lanes.len()];
-    let mut next_sample = vec![0.0; lanes.len()];
-    for (k, l) in lanes.iter_mut().enumerate() {
-        l.series.sample(l.solver);
-        for o in l.observers.iter_mut() {
-            o.started(l.solver);
+/// What one call of [`Stepper::step`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Stepped {
+    /// The lane that stepped.
+    pub lane: usize,
+    /// Its series was sampled.
+    pub sampled: bool,
+    /// The step blew up (the lane's outcome holds the reason).
+    pub blew_up: bool,
+}
+
+/// The one step loop of sphlab: `run`, `compare` and the panel all advance their solvers
+/// through it. Several lanes go in lockstep by simulated time (the one behind steps next),
+/// so that their frames line up on the `sim_time` timeline; each lane's series is sampled
+/// by one rule, and the time spent in observers is counted.
+#[derive(Clone, Debug)]
+pub struct Stepper {
+    end: Option<End>,
+    interval: f64,
+    next_sample: Vec<f64>,
+    /// Per lane: the outcome so far.
+    pub outcomes: Vec<Outcome>,
+}
+
+impl Stepper {
+    /// A stepper for these lanes, without touching them (the panel starts its observers
+    /// itself); `end` = `None` runs until told otherwise.
+    pub fn new(lanes: &[Lane<'_>], end: Option<End>, sample_interval: f64) -> Stepper {
+        Stepper {
+            end,
+            interval: sample_interval,
+            next_sample: lanes
+                .iter()
+                .map(|l| l.solver.time + sample_interval)
+                .collect(),
+            outcomes: vec![Outcome::default(); lanes.len()],
         }
-        next_sample[k] = l.solver.time + ctl.sample_interval;
     }
-    let done = |s: &Solver| match ctl.end {
-        End::Time(t) => s.time >= t - 1e-12,
-        End::Steps(n) => s.step >= n,
-    };
-    let mut failed = false;
-    loop {
-        let behind = lanes
+
+    /// A stepper that has sampled each lane's initial state and started its observers.
+    pub fn start(lanes: &mut [Lane<'_>], end: Option<End>, sample_interval: f64) -> Stepper {
+        let mut st = Stepper::new(lanes, end, sample_interval);
+        for (k, l) in lanes.iter_mut().enumerate() {
+            if let Some(s) = l.series.as_deref_mut() {
+                s.sample(l.solver);
+            }
+            let t = std::time::Instant::now();
+            for o in l.observers.iter_mut() {
+                o.started(l.solver);
+            }
+            st.outcomes[k].observer_time += t.elapsed().as_secs_f64();
+        }
+        st
+    }
+
+    /// Whether a solver has reached the end condition.
+    pub fn done(&self, s: &Solver) -> bool {
+        match self.end {
+            Some(End::Time(t)) => s.time >= t - 1e-12,
+            Some(End::Steps(n)) => s.step >= n,
+            None => false,
+        }
+    }
+
+    /// The lane that steps next: the one behind in simulated time among those neither done
+    /// nor blown up (the first on a tie).
+    pub fn next_lane(&self, lanes: &[Lane<'_>]) -> Option<usize> {
+        lanes
             .iter()
             .enumerate()
-            .filter(|(_, l)| !done(l.solver))
+            .filter(|(k, l)| self.outcomes[*k].blew_up.is_none() && !self.done(l.solver))
             .min_by(|a, b| a.1.solver.time.total_cmp(&b.1.solver.time))
-            .map(|(k, _)| k);
-        let Some(k) = behind else { break };
-        if ctl.stop.load(Ordering::Relaxed) {
-            outcomes.iter_mut().for_each(|o| o.interrupted = true);
-            break;
-        }
+            .map(|(k, _)| k)
+    }
+
+    /// Advance the lane behind by one step: sample its series when due, notify its
+    /// observers. `None` when every lane is done or blew up.
+    pub fn step(&mut self, lanes: &mut [Lane<'_>]) -> Option<Stepped> {
+        let k = self.next_lane(lanes)?;
         let l = &mut lanes[k];
         let result = l.solver.step();
-        let last = done(l.solver) || result.is_err();
-        let sampled = last || l.solver.time >= next_sample[k] - 1e-12 || ctl.sample_interval == 0.0;
+        let last = self.done(l.solver) || result.is_err();
+        let sampled = last || self.interval == 0.0 || l.solver.time >= self.next_sample[k] - 1e-12;
         if sampled {
-            l.series.sample(l.solver);
-            while next_sample[k] <= l.solver.time + 1e-12 && ctl.sample_interval > 0.0 {
-                next_sample[k] += ctl.sample_interval;
+            if let Some(s) = l.series.as_deref_mut() {
+                s.sample(l.solver);
+            }
+            while self.interval > 0.0 && self.next_sample[k] <= l.solver.time + 1e-12 {
+                self.next_sample[k] += self.interval;
             }
         }
+        let t = std::time::Instant::now();
         for o in l.observers.iter_mut() {
             o.stepped(l.solver, sampled);
         }
+        let o = &mut self.outcomes[k];
+        o.observer_time += t.elapsed().as_secs_f64();
+        let blew_up = result.is_err();
         if let Err(b) = result {
-            outcomes[k].blew_up = Some(b);
-            failed = true;
+            o.blew_up = Some(b);
+        }
+        Some(Stepped {
+            lane: k,
+            sampled,
+            blew_up,
+        })
+    }
+
+    /// End the run: settle each lane's outcome and notify its observers.
+    pub fn finish(mut self, lanes: &mut [Lane<'_>], interrupted: bool) -> Vec<Outcome> {
+        let failed = self.outcomes.iter().any(|o| o.blew_up.is_some());
+        for (k, l) in lanes.iter_mut().enumerate() {
+            let done = self.done(l.solver);
+            let o = &mut self.outcomes[k];
+            o.interrupted = interrupted;
+            o.completed = !failed && !interrupted && done;
+            let t = std::time::Instant::now();
+            for obs in l.observers.iter_mut() {
+                obs.finished(l.solver, o);
+            }
+            o.observer_time += t.elapsed().as_secs_f64();
+        }
+        self.outcomes
+    }
+}
+
+/// Run several solvers in lockstep to the end condition; all stop when one blows up or
+/// the stop flag is set.
+pub fn run_lockstep(lanes: &mut [Lane<'_>], ctl: &Control) -> Vec<Outcome> {
+    let mut st = Stepper::start(lanes, Some(ctl.end), ctl.sample_interval);
+    let mut interrupted = false;
+    loop {
+        if ctl.stop.load(Ordering::Relaxed) {
+            interrupted = true;
             break;
         }
-    }
-    for (k, l) in lanes.iter_mut().enumerate() {
-        let o = &mut outcomes[k];
-        o.completed = !failed && !o.interrupted && done(l.solver);
-        for obs in l.observers.iter_mut() {
-            obs.finished(l.solver, o);
+        match st.step(lanes) {
+            None => break,
+            Some(s) if s.blew_up => break,
+            Some(_) => {}
         }
     }
-    outcomes
+    st.finish(lanes, interrupted)
+}
+
+/// Run `solver` to the end condition, sampling `series` and notifying `observers`.
+pub fn run<'a>(
+    solver: &'a mut Solver,
+    ctl: &Control,
+    series: &'a mut Series,
+    observers: &'a mut [&'a mut dyn Observer],
+) -> Outcome {
+    let mut lanes = [Lane {
+        solver,
+        series: Some(series),
+        observers: observers.iter_mut().map(|o| &mut **o).collect(),
+    }];
+    run_lockstep(&mut lanes, ctl).remove(0)
 }

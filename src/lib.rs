@@ -14,6 +14,7 @@ pub mod driver;
 pub mod logging;
 pub mod neighbors;
 pub mod par;
+pub mod params;
 pub mod report;
 pub mod scenario;
 pub mod solver;

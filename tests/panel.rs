@@ -9,6 +9,7 @@ mod common;
 use common::chunks;
 use rerun::log::LogMsg;
 use sphlab::neighbors::{Method, radius_for_count};
+use sphlab::params;
 use sphlab::scenario::{self, Scenario};
 use sphlab::ui::{Command, PanelState, Status, Worker, WorkerOptions, panel_ui};
 use std::path::{Path, PathBuf};
@@ -57,14 +58,8 @@ fn clicks_send_commands_and_the_next_step_uses_them() {
     assert_eq!(
         cmds,
         vec![
-            Command::SetMethod {
-                lane: 0,
-                method: Method::Knn
-            },
-            Command::SetCellFactor {
-                lane: 0,
-                factor: 1.26
-            },
+            Command::set(Some(0), &params::METHOD, "knn"),
+            Command::set(Some(0), &params::CELL_FACTOR, 1.26f32),
             Command::Pause,
             Command::Step,
         ]
@@ -163,10 +158,7 @@ fn side_by_side_runs_two_solvers_in_lockstep() {
         b.time
     );
     // Each lane has its own cell factor.
-    worker.send(Command::SetCellFactor {
-        lane: 1,
-        factor: 1.26,
-    });
+    worker.send(Command::set(Some(1), &params::CELL_FACTOR, 1.26f32));
     let st = worker
         .wait_for(WAIT, |st| {
             st.lanes.len() == 2
@@ -197,10 +189,7 @@ fn a_switch_mid_run_is_in_the_recording() {
         .wait_for(WAIT, |st| st.lanes[0].step >= 20)
         .expect("running");
     assert_eq!(st.recording.as_deref(), Some(file.as_path()));
-    worker.send(Command::SetMethod {
-        lane: 0,
-        method: Method::Knn,
-    });
+    worker.send(Command::set(Some(0), &params::METHOD, "knn"));
     let st = worker
         .wait_for(WAIT, |st| {
             st.applied >= 1

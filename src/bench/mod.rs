@@ -101,11 +101,10 @@ pub fn time_steps(solver: &mut Solver, warmup: u64, steps: u64) -> Result<PhaseT
     for _ in 0..steps {
         solver.step().map_err(|b| b.to_string())?;
     }
-    let mut t = solver.totals;
-    for k in 0..5 {
-        t.0[k] = (t.0[k] - before.0[k]) / steps.max(1) as f64;
-    }
-    Ok(t)
+    let after = solver.totals;
+    Ok(PhaseTimes::from_fn(|p| {
+        (after[p] - before[p]) / steps.max(1) as f64
+    }))
 }
 
 /// Median of a sample (mean of the middle two for even sizes).

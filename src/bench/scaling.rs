@@ -8,7 +8,7 @@ use super::{Variant, configure, machine, time_steps};
 use crate::report::plot::{self, Line, Scale};
 use crate::report::table::Table;
 use crate::scenario::Scenario;
-use crate::solver::{PHASE_NAMES, Solver};
+use crate::solver::{PHASE_NAMES, PhaseTimes, Solver};
 use std::path::Path;
 
 /// What to measure.
@@ -48,7 +48,7 @@ pub struct Point {
     /// Wall particles.
     pub walls: usize,
     /// Per-step phase times (s).
-    pub phases: [f64; 5],
+    pub phases: PhaseTimes,
     /// Bytes held by the solver's arrays.
     pub solver_bytes: usize,
     /// Seconds per step of each round, in the order they ran.
@@ -58,7 +58,7 @@ pub struct Point {
 impl Point {
     /// Seconds per step.
     pub fn step(&self) -> f64 {
-        self.phases.iter().sum()
+        self.phases.total()
     }
     /// Fluid particle-steps per second.
     pub fn throughput(&self) -> f64 {
@@ -74,7 +74,7 @@ struct Run {
     /// Seconds per step of the probe run.
     probe_step: f64,
     /// Per-step phase times of the fastest round so far.
-    best: Option<[f64; 5]>,
+    best: Option<PhaseTimes>,
     /// Seconds per step of each round.
     rounds: Vec<f64>,
 }
@@ -133,8 +133,8 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
             let steps = plan.steps.max((plan.min_time / per).ceil() as u64);
             for _ in 0..plan.rounds.max(1) {
                 for r in &mut runs {
-                    let phases = r.pool.install(|| time_steps(&mut r.solver, 0, steps))?.0;
-                    let total = |p: &[f64; 5]| p.iter().sum::<f64>();
+                    let phases = r.pool.install(|| time_steps(&mut r.solver, 0, steps))?;
+                    let total = |p: &PhaseTimes| p.total();
                     r.rounds.push(total(&phases));
                     if r.best.is_none_or(|b| total(&phases) < total(&b)) {
                         r.best = Some(phases);
@@ -152,10 +152,10 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     solver_bytes: r.solver.memory_bytes(),
                     rounds: r.rounds,
                 };
-                let phase_ms: Vec<String> = PHASE_NAMES
+                let phase_ms: Vec<String> = p
+                    .phases
                     .iter()
-                    .zip(&p.phases)
-                    .map(|(n, x)| format!("{n} {:.3}", 1e3 * x))
+                    .map(|(ph, x)| format!("{} {:.3}", ph.name(), 1e3 * x))
                     .collect();
                 eprintln!(
                     "bench scaling: {} fluid + {} walls, {}, {t} thread(s): {:.2} ms/step ({} ms), {:.2} M fluid particle-steps/s",
@@ -205,7 +205,11 @@ fn report(
             format!("{:.2}", 1e-6 * p.throughput()),
             format!("{:.3}", 1e6 * total / p.fluid.max(1) as f64),
         ];
-        row.extend(p.phases.iter().map(|x| format!("{:.0}", 100.0 * x / total)));
+        row.extend(
+            p.phases
+                .iter()
+                .map(|(_, x)| format!("{:.0}", 100.0 * x / total)),
+        );
         row.push(format!("{:.0}", p.solver_bytes as f64 / n_all as f64));
         tab.row(row);
     }
@@ -252,8 +256,7 @@ fn report(
             row.extend(
                 p1.phases
                     .iter()
-                    .zip(&pn.phases)
-                    .map(|(a, b)| format!("{:.2}", a / b.max(1e-12))),
+                    .map(|(ph, a)| format!("{:.2}", a / pn.phases[ph].max(1e-12))),
             );
             sp.row(row);
         }

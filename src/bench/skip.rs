@@ -8,7 +8,7 @@ use crate::driver::{self, Control, End, Observer, Series};
 use crate::report::plot::{self, Line, Scale};
 use crate::report::table::Table;
 use crate::scenario::Scenario;
-use crate::solver::{PHASE_NAMES, Skips, Solver};
+use crate::solver::{PHASE_NAMES, PhaseTimes, Skips, Solver};
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -48,7 +48,7 @@ pub struct SkipRun {
     /// Simulated time reached (s).
     pub time: f64,
     /// Summed phase times (s).
-    pub phases: [f64; 5],
+    pub phases: PhaseTimes,
     /// Time spent in the observers between steps (logging), s.
     pub observer: f64,
     /// Active fluid particles at the end.
@@ -62,7 +62,7 @@ pub struct SkipRun {
 impl SkipRun {
     /// Mean step time (ms).
     pub fn ms_per_step(&self) -> f64 {
-        1e3 * self.phases.iter().sum::<f64>() / self.steps.max(1) as f64
+        1e3 * self.phases.total() / self.steps.max(1) as f64
     }
 }
 
@@ -108,7 +108,7 @@ pub fn run(
             skips,
             steps: solver.step,
             time: solver.time,
-            phases: solver.totals.0,
+            phases: solver.totals,
             observer: outcome.observer_time,
             active_end: solver.particles.n_active,
             retired_end: solver.retired,
@@ -160,7 +160,7 @@ fn report(
         row.extend(
             r.phases
                 .iter()
-                .map(|p| format!("{:.3}", 1e3 * p / r.steps.max(1) as f64)),
+                .map(|(_, p)| format!("{:.3}", 1e3 * p / r.steps.max(1) as f64)),
         );
         row.extend([
             format!("{:.2}", r.observer),
@@ -171,7 +171,7 @@ fn report(
     }
     tab.write(out, "skip").map_err(io)?;
     let (on, off) = (&runs[0], &runs[1]);
-    let total = |r: &SkipRun| r.phases.iter().sum::<f64>() + r.observer;
+    let total = |r: &SkipRun| r.phases.total() + r.observer;
     let mut md = format!(
         "# bench skip: {}\n\nMachine: {}; {threads} thread(s); to t = {end} s; phase times are \
          ms per step (mean over the run), logging is the time spent between steps writing the \

@@ -7,7 +7,7 @@ use crate::driver::{self, Control, End, Observer, Series};
 use crate::report::plot::{self, Line, Scale};
 use crate::report::table::Table;
 use crate::scenario::Scenario;
-use crate::solver::{PHASE_NAMES, Phase, Solver};
+use crate::solver::{PHASE_NAMES, Phase, PhaseTimes, Solver};
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -42,9 +42,11 @@ pub struct Measured {
     /// Matched rcut (m).
     pub rcut: f64,
     /// Median per phase.
-    pub median: [f64; 5],
-    /// (min, max) per phase.
-    pub spread: [(f64, f64); 5],
+    pub median: PhaseTimes,
+    /// Smallest per phase.
+    pub low: PhaseTimes,
+    /// Largest per phase.
+    pub high: PhaseTimes,
     /// Median of the total.
     pub total: f64,
     /// (min, max) of the total.
@@ -62,24 +64,25 @@ fn measure(
 ) -> Result<Measured, String> {
     let rcut = m.rcut_for(base, n);
     let s = configure(base, v, n, rcut);
-    let mut per = [[0.0; 5]; 0].to_vec();
+    let mut per: Vec<PhaseTimes> = Vec::new();
     let mut nb = (0.0, 0.0);
     for _ in 0..plan.repeats.max(1) {
         let mut solver = Solver::from_scenario(&s);
         solver.skips.far_cells = !plan.paper_search;
         let t = time_steps(&mut solver, plan.warmup, plan.steps)?;
-        per.push(t.0);
+        per.push(t);
         let st = solver.stats();
         nb = (st.neighbors_mean, st.interactions_mean);
     }
-    let col = |k: usize| per.iter().map(|p| p[k]).collect::<Vec<f64>>();
-    let totals: Vec<f64> = per.iter().map(|p| p.iter().sum()).collect();
+    let col = |ph: Phase| per.iter().map(|p| p[ph]).collect::<Vec<f64>>();
+    let totals: Vec<f64> = per.iter().map(|p| p.total()).collect();
     Ok(Measured {
         variant: *v,
         n,
         rcut: rcut as f64,
-        median: [0, 1, 2, 3, 4].map(|k| median(&col(k))),
-        spread: [0, 1, 2, 3, 4].map(|k| spread(&col(k))),
+        median: PhaseTimes::from_fn(|ph| median(&col(ph))),
+        low: PhaseTimes::from_fn(|ph| spread(&col(ph)).0),
+        high: PhaseTimes::from_fn(|ph| spread(&col(ph)).1),
         total: median(&totals),
         total_spread: spread(&totals),
         neighbors: nb,
@@ -117,7 +120,7 @@ pub fn run(
                 "bench timing: N = {n:3} {}: {:.3} ms/step (neighbors {:.3} ms)",
                 v.label,
                 1e3 * r.total,
-                1e3 * r.median[2]
+                1e3 * r.median[Phase::Neighbors]
             );
             results.push(r);
         }
@@ -157,23 +160,24 @@ pub fn run(
             "B: knn, L = rN",
             "C: knn, L = 1.26 rN",
         ]);
-        for (k, name) in PHASE_NAMES.iter().enumerate() {
+        for ph in Phase::ALL {
+            let name = ph.name();
             let mut cells = vec![name.to_string()];
             for r in &rows {
                 cells.push(format!(
                     "{} [{}–{}]",
-                    ms(r.median[k]),
-                    ms(r.spread[k].0),
-                    ms(r.spread[k].1)
+                    ms(r.median[ph]),
+                    ms(r.low[ph]),
+                    ms(r.high[ph])
                 ));
                 t6.row(vec![
                     n.to_string(),
                     r.variant.label.into(),
                     format!("{:.6}", r.rcut),
                     name.to_string(),
-                    ms(r.median[k]),
-                    ms(r.spread[k].0),
-                    ms(r.spread[k].1),
+                    ms(r.median[ph]),
+                    ms(r.low[ph]),
+                    ms(r.high[ph]),
                 ]);
             }
             tab.row(cells);
@@ -212,7 +216,7 @@ pub fn run(
                 .map(|r| {
                     (
                         r.variant.describe(),
-                        r.median.iter().map(|x| 1e3 * x).collect(),
+                        r.median.iter().map(|(_, x)| 1e3 * x).collect(),
                     )
                 })
                 .collect::<Vec<_>>(),
@@ -251,8 +255,14 @@ pub fn run(
             ms(c.total),
             format!("{:.2}", b.total / a.total),
             format!("{:.2}", c.total / a.total),
-            format!("{:.2}", b.median[2] / a.median[2]),
-            format!("{:.2}", c.median[2] / a.median[2]),
+            format!(
+                "{:.2}",
+                b.median[Phase::Neighbors] / a.median[Phase::Neighbors]
+            ),
+            format!(
+                "{:.2}",
+                c.median[Phase::Neighbors] / a.median[Phase::Neighbors]
+            ),
         ]);
     }
     t7.write(out, "fig7").map_err(|e| e.to_string())?;

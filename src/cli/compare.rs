@@ -17,8 +17,9 @@ pub struct CompareArgs {
     #[command(flatten)]
     pub solver: SolverArgs,
     /// Settings of run A as KEY=VALUE pairs separated by commas (default: method=rcut).
-    /// Keys are scenario keys (`neighbors.cell_factor`) or the short names method, neighbors,
-    /// rcut, cell_factor, exact, kernel, diffusion, slip; `name=` sets the entity name.
+    /// Keys are scenario keys (`neighbors.cell_factor`) or their short names (method, n,
+    /// rcut, cell_factor, exact, kernel, diffusion, slip, c, cfl, …: `sphlab params` lists
+    /// them); `name=` sets the entity name.
     #[arg(long, value_name = "KEY=VALUE,...", default_value = "method=rcut")]
     pub a: String,
     /// Settings of run B, as for --a (default: method=knn).
@@ -74,15 +75,8 @@ pub fn lane_settings(spec: &str, flag: &str) -> Result<(Option<String>, Vec<Stri
                 name = Some(v.to_string());
                 continue;
             }
-            "method" => "neighbors.method",
-            "neighbors" | "count" | "n" => "neighbors.count",
-            "rcut" => "neighbors.rcut",
-            "cell_factor" | "cell-factor" => "neighbors.cell_factor",
-            "exact" => "neighbors.exact",
-            "kernel" => "sph.kernel",
-            "diffusion" | "density_diffusion" => "sph.density_diffusion",
-            "slip" => "tank.slip",
-            other => other,
+            // A registry alias (`c`, `cfl`, `diffusion`, …) or any scenario key.
+            other => crate::params::find(other).map_or(other, |p| p.key),
         };
         sets.push(format!("{key}={v}"));
     }
@@ -176,12 +170,12 @@ pub fn compare(args: CompareArgs) -> i32 {
             let mut lanes = [
                 Lane {
                     solver: &mut a,
-                    series: &mut series_a,
+                    series: Some(&mut series_a),
                     observers: la.iter_mut().map(|l| l as &mut dyn driver::Observer).collect(),
                 },
                 Lane {
                     solver: &mut b,
-                    series: &mut series_b,
+                    series: Some(&mut series_b),
                     observers: lb.iter_mut().map(|l| l as &mut dyn driver::Observer).collect(),
                 },
             ];

@@ -9,7 +9,7 @@ pub mod summary;
 
 pub use logargs::LogArgs;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 /// Exit code for bad input (files, flags, paths), as clap uses for usage errors.
@@ -46,24 +46,17 @@ pub enum Command {
     /// The interactive simulator: the Rerun viewer and a control panel in one window
     /// (also what a bare `sphlab` opens, on scenarios/dam_break.toml).
     Panel(panel::PanelArgs),
+    /// List every scenario parameter: key, meaning, unit, default, range, whether it may
+    /// change live (the registry that validation, flags and the panel read).
+    Params(ParamsArgs),
 }
 
-/// Neighbour method on the command line.
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum MethodArg {
-    /// Constant cut-off radius.
-    Rcut,
-    /// Constant number of neighbours.
-    Knn,
-}
-
-/// Kernel on the command line.
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum KernelArg {
-    /// Cubic B-spline.
-    Cubic,
-    /// Wendland C2.
-    Wendland,
+/// Arguments of `sphlab params`.
+#[derive(Args, Debug)]
+pub struct ParamsArgs {
+    /// Print the README's Markdown table instead.
+    #[arg(long)]
+    pub markdown: bool,
 }
 
 /// Options shared by everything that builds a solver from a scenario file.
@@ -71,77 +64,106 @@ pub enum KernelArg {
 pub struct SolverArgs {
     /// Scenario file (e.g. scenarios/dam_break.toml).
     pub scenario: PathBuf,
-    /// Neighbour search method.
-    #[arg(long, value_enum)]
-    pub method: Option<MethodArg>,
-    /// N, the number of neighbours (knn), the particle itself included.
-    #[arg(long, value_name = "N")]
-    pub neighbors: Option<usize>,
-    /// Constant cut-off radius in metres (rcut); default: matched to N by eq. (2).
-    #[arg(long, value_name = "R", allow_negative_numbers = true)]
-    pub rcut: Option<f32>,
-    /// Cell edge as a multiple of rcut (rcut) or rN (knn); the paper uses 1.0 and 1.26.
-    #[arg(long, value_name = "F", allow_negative_numbers = true)]
-    pub cell_factor: Option<f32>,
-    /// knn: widen the search so that lists equal the true N nearest.
-    #[arg(long)]
-    pub exact: bool,
-    /// Smoothing kernel.
-    #[arg(long, value_enum)]
-    pub kernel: Option<KernelArg>,
-    /// Override any scenario key, e.g. --set fluid.speed_of_sound=30 (repeatable).
+    /// The registry's shorthand flags (`--method`, `--neighbors`, `--rcut`, …).
+    #[command(flatten)]
+    pub flags: ParamFlags,
+    /// Override any scenario key, e.g. --set fluid.speed_of_sound=30 (repeatable; see
+    /// `sphlab params`).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
 }
 
 impl SolverArgs {
+    /// Options for a scenario file with no flags.
+    pub fn file(scenario: PathBuf, set: Vec<String>) -> SolverArgs {
+        SolverArgs {
+            scenario,
+            flags: ParamFlags::default(),
+            set,
+        }
+    }
+
     /// The flags as scenario overrides, after the `--set` ones so that flags win.
     pub fn overrides(&self) -> Vec<String> {
         let mut o = self.set.clone();
-        if let Some(m) = self.method {
-            o.push(format!(
-                "neighbors.method=\"{}\"",
-                if m == MethodArg::Rcut { "rcut" } else { "knn" }
-            ));
-        }
-        if let Some(n) = self.neighbors {
-            o.push(format!("neighbors.count={n}"));
-        }
-        if let Some(r) = self.rcut {
-            o.push(format!("neighbors.rcut={}", toml_float(r as f64)));
-        }
-        if let Some(f) = self.cell_factor {
-            o.push(format!("neighbors.cell_factor={}", toml_float(f as f64)));
-        }
-        if self.exact {
-            o.push("neighbors.exact=true".into());
-        }
-        if let Some(k) = self.kernel {
-            o.push(format!(
-                "sph.kernel=\"{}\"",
-                if k == KernelArg::Cubic {
-                    "cubic"
-                } else {
-                    "wendland"
-                }
-            ));
-        }
+        o.extend(self.flags.overrides.iter().cloned());
         o
     }
 }
 
-/// A float as TOML accepts it (`1` would be an integer, `NaN` must be `nan`).
-pub fn toml_float(v: f64) -> String {
-    if v.is_nan() {
-        "nan".into()
-    } else if v.is_infinite() {
-        if v > 0.0 { "inf".into() } else { "-inf".into() }
-    } else if v.fract() == 0.0 && v.abs() < 1e15 {
-        format!("{v:.1}")
-    } else {
-        format!("{v}")
+/// The shorthand flags of the parameters that declare one ([`crate::params::Param::flag`]),
+/// as `KEY=VALUE` overrides.
+#[derive(Debug, Clone, Default)]
+pub struct ParamFlags {
+    /// The overrides, in registry order.
+    pub overrides: Vec<String>,
+}
+
+impl clap::FromArgMatches for ParamFlags {
+    fn from_arg_matches(m: &clap::ArgMatches) -> Result<Self, clap::Error> {
+        let mut f = ParamFlags::default();
+        f.update_from_arg_matches(m)?;
+        Ok(f)
+    }
+
+    fn update_from_arg_matches(&mut self, m: &clap::ArgMatches) -> Result<(), clap::Error> {
+        use crate::params::{Range, Value};
+        for p in crate::params::ALL {
+            let Some(id) = p.flag else { continue };
+            let v = match p.range {
+                Range::Flag => m.get_flag(id).then_some(Value::Flag(true)),
+                Range::Real { .. } => m.get_one::<f64>(id).map(|x| Value::Real(*x)),
+                Range::Integer { .. } => m.get_one::<i64>(id).map(|x| Value::Integer(*x)),
+                Range::Choice(_) => m.get_one::<String>(id).map(|x| Value::Choice(x.clone())),
+            };
+            if let Some(v) = v {
+                self.overrides.push(format!("{}={}", p.key, v.to_toml()));
+            }
+        }
+        Ok(())
     }
 }
+
+impl Args for ParamFlags {
+    fn augment_args(mut cmd: clap::Command) -> clap::Command {
+        use crate::params::Range;
+        use clap::builder::{PossibleValue, PossibleValuesParser};
+        for p in crate::params::ALL {
+            let Some(id) = p.flag else { continue };
+            let help = if p.unit.is_empty() {
+                p.description.to_string()
+            } else {
+                format!("{} ({})", p.description, p.unit)
+            };
+            let arg = clap::Arg::new(id).long(id).help(help);
+            let arg = match p.range {
+                Range::Flag => arg.action(clap::ArgAction::SetTrue),
+                Range::Real { .. } => arg
+                    .value_name("X")
+                    .allow_negative_numbers(true)
+                    .value_parser(clap::value_parser!(f64)),
+                Range::Integer { .. } => arg
+                    .value_name("N")
+                    .allow_negative_numbers(true)
+                    .value_parser(clap::value_parser!(i64)),
+                Range::Choice(cs) => {
+                    arg.value_name("NAME")
+                        .value_parser(PossibleValuesParser::new(
+                            cs.iter().map(|c| PossibleValue::new(c.name).help(c.label)),
+                        ))
+                }
+            };
+            cmd = cmd.arg(arg);
+        }
+        cmd
+    }
+
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
+    }
+}
+
+pub use crate::params::toml_float;
 
 /// Arguments of `sphlab run`.
 #[derive(Args, Debug)]
@@ -219,6 +241,14 @@ pub fn main() -> i32 {
         Some(Command::Calibrate(args)) => bench::calibrate(args),
         Some(Command::Stress(args)) => bench::stress(args),
         Some(Command::Panel(args)) => panel::panel(args),
+        Some(Command::Params(args)) => {
+            if args.markdown {
+                print!("{}", crate::params::markdown());
+            } else {
+                print!("{}", crate::params::text());
+            }
+            0
+        }
         None => panel::panel(panel::PanelArgs::default()),
     }
 }

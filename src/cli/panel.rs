@@ -131,16 +131,7 @@ pub fn panel(args: PanelArgs) -> i32 {
 fn record(args: PanelArgs, path: PathBuf) -> i32 {
     let log = log_args(&args);
     let run = RunArgs {
-        solver: SolverArgs {
-            scenario: path,
-            method: None,
-            neighbors: None,
-            rcut: None,
-            cell_factor: None,
-            exact: false,
-            kernel: None,
-            set: args.set,
-        },
+        solver: SolverArgs::file(path, args.set),
         no_skip: false,
         control: super::ControlArgs {
             threads: args.threads,

@@ -4,7 +4,7 @@ use super::{EXIT_BLEW_UP, EXIT_INTERRUPTED, RunArgs, SolverArgs, bad_input, summ
 use crate::driver::{self, Control, End, Series};
 use crate::logging::{self, RerunLogger};
 use crate::scenario::{self, Scenario};
-use crate::solver::{PHASE_NAMES, Solver};
+use crate::solver::Solver;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 use std::sync::Arc;
@@ -137,11 +137,10 @@ pub fn print_phase_table(solver: &Solver) {
         "{:<14} {:>10} {:>12} {:>7}",
         "phase", "total s", "ms/step", "share"
     );
-    for (k, name) in PHASE_NAMES.iter().enumerate() {
-        let t = solver.totals.0[k];
+    for (ph, t) in solver.totals.iter() {
         println!(
             "{:<14} {:>10.3} {:>12.4} {:>6.1}%",
-            name,
+            ph.name(),
             t,
             1e3 * t / steps,
             100.0 * t / total

@@ -2,7 +2,7 @@
 
 use crate::driver::{Outcome, Series};
 use crate::scenario::Scenario;
-use crate::solver::{PHASE_NAMES, Solver};
+use crate::solver::Solver;
 use serde_json::{Map, Value, json};
 
 /// Build the summary of a finished run.
@@ -17,8 +17,8 @@ pub fn summary(
     let st = &solver.search.settings;
     let p = &solver.particles;
     let mut phases = Map::new();
-    for (k, name) in PHASE_NAMES.iter().enumerate() {
-        phases.insert(name.to_string(), json!(solver.totals.0[k]));
+    for (ph, t) in solver.totals.iter() {
+        phases.insert(ph.name().to_string(), json!(t));
     }
     let mut ser = Map::new();
     ser.insert("time".into(), json!(series.time));
@@ -58,7 +58,7 @@ pub fn summary(
         "steps_per_second": solver.step as f64 / wall_time.max(1e-12),
         "particle_steps_per_second": active_mean * solver.step as f64 / solver.totals.total().max(1e-12),
         "phases": phases,
-        "phases_per_step_ms": PHASE_NAMES.iter().enumerate().map(|(k, n)| (n.to_string(), json!(1e3 * solver.totals.0[k] / steps))).collect::<Map<_, _>>(),
+        "phases_per_step_ms": solver.totals.iter().map(|(ph, t)| (ph.name().to_string(), json!(1e3 * t / steps))).collect::<Map<_, _>>(),
         "memory_bytes": solver.memory_bytes(),
         "peak_rss_bytes": crate::bench::scaling::peak_rss_bytes(),
         "outcome": {

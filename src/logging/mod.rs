@@ -395,8 +395,8 @@ impl RerunLogger {
         if self.phase_steps > 0 {
             let k = self.phase_steps as f64;
             let avg = self.phase_sum;
-            for (ph, name) in PHASE_NAMES.iter().enumerate() {
-                self.scalar(&format!("timing/{name}"), 1e3 * avg.0[ph] / k);
+            for (ph, t) in avg.iter() {
+                self.scalar(&format!("timing/{}", ph.name()), 1e3 * t / k);
             }
         }
         self.phase_sum = PhaseTimes::default();

@@ -12,6 +12,7 @@
 use super::Layout;
 use glam::Vec3A;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Which implementation of the filter runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -144,21 +145,13 @@ impl Filter {
     /// Append to `out` every `j` in `start..end`, except `skip`, with `|x − p_j|² < r2`
     /// (the rcut test), in increasing order.
     #[inline]
-    #[allow(clippy::too_many_arguments)]
-    pub fn within(
-        &self,
-        start: usize,
-        end: usize,
-        x: Vec3A,
-        r2: f32,
-        skip: usize,
-        out: &mut Vec<u32>,
-    ) {
+    pub fn within(&self, range: Range<usize>, x: Vec3A, r2: f32, skip: usize, out: &mut Vec<u32>) {
+        let (start, end) = (range.start, range.end);
         assert!(end <= self.x.len() && start <= end);
         #[cfg(target_arch = "x86_64")]
         if self.simd == Simd::Avx512 {
             // SAFETY: Avx512 is only set when the CPU has AVX-512F; the range is checked.
-            unsafe { avx512::within::<false>(self, &[], start, end, x, r2, skip, out) };
+            unsafe { avx512::within::<false>(self, &[], start..end, x, r2, skip, out) };
             return;
         }
         for j in start..end {
@@ -171,22 +164,21 @@ impl Filter {
     /// Append to `out` every `j` in `start..end`, except `skip`, with
     /// `|x − p_j|² < max(ci, cutoff[j])²` (the knn union test), in increasing order.
     #[inline]
-    #[allow(clippy::too_many_arguments)]
     pub fn within_either(
         &self,
         cutoff: &[f32],
-        start: usize,
-        end: usize,
+        range: Range<usize>,
         x: Vec3A,
         ci: f32,
         skip: usize,
         out: &mut Vec<u32>,
     ) {
+        let (start, end) = (range.start, range.end);
         assert!(end <= self.x.len() && end <= cutoff.len() && start <= end);
         #[cfg(target_arch = "x86_64")]
         if self.simd == Simd::Avx512 {
             // SAFETY: as in `within`; `cutoff` covers the range.
-            unsafe { avx512::within::<true>(self, cutoff, start, end, x, ci, skip, out) };
+            unsafe { avx512::within::<true>(self, cutoff, start..end, x, ci, skip, out) };
             return;
         }
         for (j, &cj) in cutoff.iter().enumerate().take(end).skip(start) {
@@ -201,16 +193,15 @@ impl Filter {
     /// `|x − p_j|² < r2` (every one for an infinite `r2`), with their squared distances, in
     /// increasing order of `j`.
     #[inline]
-    #[allow(clippy::too_many_arguments)]
     pub fn nearer(
         &self,
-        start: usize,
-        end: usize,
+        range: Range<usize>,
         x: Vec3A,
         r2: f32,
         skip: usize,
         out: &mut Vec<Candidate>,
     ) {
+        let (start, end) = (range.start, range.end);
         assert!(end <= self.x.len() && start <= end);
         #[cfg(target_arch = "x86_64")]
         if self.simd == Simd::Avx512 {
@@ -308,17 +299,16 @@ mod avx512 {
     /// The CPU has AVX-512F; `start <= end <= f.x.len()`, and with `EITHER`
     /// `end <= cutoff.len()`.
     #[target_feature(enable = "avx512f")]
-    #[allow(clippy::too_many_arguments)]
     pub unsafe fn within<const EITHER: bool>(
         f: &Filter,
         cutoff: &[f32],
-        start: usize,
-        end: usize,
+        range: std::ops::Range<usize>,
         x: Vec3A,
         r: f32,
         skip: usize,
         out: &mut Vec<u32>,
     ) {
+        let (start, end) = (range.start, range.end);
         out.reserve(end - start);
         let base = out.len();
         let (vx, vy, vz) = (
@@ -470,13 +460,13 @@ mod tests {
             for f in &filters {
                 // Lists are appended to, so start each from a non-empty vector.
                 let mut got = vec![u32::MAX];
-                f.within(start, end, x, r * r, i, &mut got);
+                f.within(start..end, x, r * r, i, &mut got);
                 assert_eq!(&got[1..], &want_within[..], "{:?} within", f.simd());
                 let mut got = vec![u32::MAX];
-                f.within_either(&cutoff, start, end, x, ci, i, &mut got);
+                f.within_either(&cutoff, start..end, x, ci, i, &mut got);
                 assert_eq!(&got[1..], &want_either[..], "{:?} either", f.simd());
                 let mut got = vec![Candidate { d2: -1.0, j: 0 }];
-                f.nearer(start, end, x, r2, i, &mut got);
+                f.nearer(start..end, x, r2, i, &mut got);
                 let got: Vec<(u32, u32)> = got[1..].iter().map(|c| (c.d2.to_bits(), c.j)).collect();
                 assert_eq!(got, want_nearer, "{:?} nearer", f.simd());
             }

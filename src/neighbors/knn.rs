@@ -2,10 +2,10 @@
 //! around a point, found by partial selection (`select_nth_unstable_by`, never a full sort).
 //! A point's cut-off radius is the distance to the farthest of its N.
 
-use super::filter::{Candidate, Filter};
+use super::filter::Candidate;
 use super::lists::CHUNK_ROWS;
 use super::lists::build_pair;
-use super::{CellGrid, KnnReport, Layout, NeighborLists};
+use super::{CellGrid, KnnReport, NeighborLists, Search};
 use glam::Vec3A;
 use rayon::prelude::*;
 
@@ -55,19 +55,21 @@ pub struct Scratch {
 /// by ring until the list is provably the true N nearest. `skip_far_cells` allows the
 /// guaranteed-radius shortcut (same result, less work); without it every row selects from its
 /// whole block, as the paper does. `filter` holds the same positions as `pos`.
-#[allow(clippy::too_many_arguments)]
-pub fn select_nearest(
-    grid: &CellGrid,
-    pos: &[Vec3A],
-    filter: &Filter,
-    layout: Layout,
+pub(crate) fn select_nearest(
+    q: &Search<'_>,
     n: usize,
     exact: bool,
-    skip_far_cells: bool,
     directed: &mut DirectedLists,
     cutoff: &mut [f32],
     scratch: &mut Scratch,
 ) -> KnnReport {
+    let Search {
+        grid,
+        pos,
+        layout,
+        skip_far_cells,
+        ..
+    } = *q;
     let rows = layout.n_dynamic;
     let m = n.saturating_sub(1); // others wanted
     let sa = m.max(1);
@@ -107,18 +109,14 @@ pub fn select_nearest(
                 cand.clear();
                 if skip_far_cells && g.is_finite() && m > 0 && likely_within(grid, c, g, m) {
                     let g2 = g * g;
-                    grid.for_each_run_within(x, c, 1, g, |a, b| {
-                        gather(grid, filter, layout, a, b, x, i, g2, cand)
-                    });
+                    grid.for_each_run_within(x, c, 1, g, |a, b| gather(q, (a, b), x, i, g2, cand));
                     if cand.len() < m {
                         cand.clear();
                     }
                 }
                 let mut ring = 1;
                 if cand.is_empty() {
-                    grid.for_each_run(c, 1, |a, b| {
-                        gather(grid, filter, layout, a, b, x, i, f32::INFINITY, cand)
-                    });
+                    grid.for_each_run(c, 1, |a, b| gather(q, (a, b), x, i, f32::INFINITY, cand));
                 }
                 let rc2 = loop {
                     let rc2 = select(cand, m);
@@ -137,7 +135,7 @@ pub fn select_nearest(
                     }
                     ring += 1;
                     grid.for_each_shell_run(c, ring, |a, b| {
-                        gather(grid, filter, layout, a, b, x, i, f32::INFINITY, cand)
+                        gather(q, (a, b), x, i, f32::INFINITY, cand)
                     });
                 };
                 let take = cand.len().min(m);
@@ -188,23 +186,19 @@ fn likely_within(grid: &CellGrid, c: [usize; 3], g: f32, m: usize) -> bool {
 /// Append the points of cells `a..=b` (dynamic and static) with squared distance below `r2`
 /// (all of them for `r2 = ∞`), except `skip`, as candidates.
 #[inline]
-#[allow(clippy::too_many_arguments)]
 fn gather(
-    grid: &CellGrid,
-    filter: &Filter,
-    layout: Layout,
-    a: usize,
-    b: usize,
+    q: &Search<'_>,
+    (a, b): (usize, usize),
     x: Vec3A,
     skip: usize,
     r2: f32,
     cand: &mut Vec<Candidate>,
 ) {
-    let off = layout.static_offset;
-    let r = grid.dyn_range(a, b);
-    filter.nearer(r.start, r.end, x, r2, skip, cand);
-    let r = grid.static_range(a, b);
-    filter.nearer(off + r.start, off + r.end, x, r2, usize::MAX, cand);
+    let off = q.layout.static_offset;
+    q.filter.nearer(q.grid.dyn_range(a, b), x, r2, skip, cand);
+    let r = q.grid.static_range(a, b);
+    q.filter
+        .nearer(off + r.start..off + r.end, x, r2, usize::MAX, cand);
 }
 
 /// Partition `cand` so that its first `m` entries are the `m` nearest; return the squared
@@ -227,19 +221,21 @@ fn select(cand: &mut [Candidate], m: usize) -> f32 {
 /// N-nearest relation; the `exact` option may scan more rings. With `skip_far_cells` a cell
 /// of the block is scanned only if its box is nearer than `max(rcut_i, largest cut-off in
 /// the cell)`; without, every cell of the block is. The lists are the same.
-#[allow(clippy::too_many_arguments)]
-pub fn union_lists(
-    grid: &CellGrid,
-    pos: &[Vec3A],
-    filter: &Filter,
-    layout: Layout,
+pub(crate) fn union_lists(
+    q: &Search<'_>,
     cutoff: &[f32],
     rings: usize,
-    skip_far_cells: bool,
     scratch: &mut Scratch,
     fluid: &mut NeighborLists,
     walls: &mut NeighborLists,
 ) {
+    let Search {
+        grid,
+        pos,
+        filter,
+        layout,
+        skip_far_cells,
+    } = *q;
     let static_cut = if layout.n_static > 0 {
         cutoff[layout.static_offset]
     } else {
@@ -273,9 +269,9 @@ pub fn union_lists(
         let c = grid.coords_clamped(x);
         let mut scan = |a: usize, b: usize| {
             let r = grid.dyn_range(a, b);
-            filter.within_either(cutoff, r.start, r.end, x, ci, i, out);
+            filter.within_either(cutoff, r, x, ci, i, out);
             let r = grid.static_range(a, b);
-            filter.within_either(cutoff, off + r.start, off + r.end, x, ci, usize::MAX, out_w);
+            filter.within_either(cutoff, off + r.start..off + r.end, x, ci, usize::MAX, out_w);
         };
         if skip_far_cells {
             let reach2 = |id: usize| {

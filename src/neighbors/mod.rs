@@ -14,10 +14,10 @@
 pub mod brute;
 pub mod cloud;
 pub mod filter;
-pub mod grid;
+pub(crate) mod grid;
 pub mod knn;
-pub mod lists;
-pub mod rcut;
+pub(crate) mod lists;
+pub(crate) mod rcut;
 
 use glam::Vec3A;
 use serde::{Deserialize, Serialize};
@@ -25,6 +25,17 @@ use std::f32::consts::PI;
 
 pub use grid::CellGrid;
 pub use lists::NeighborLists;
+
+/// What a search pass reads: the grid, the positions (also loaded into the filter), the
+/// layout of dynamic and static points, and whether far cells may be skipped.
+#[derive(Clone, Copy)]
+pub(crate) struct Search<'a> {
+    pub(crate) grid: &'a CellGrid,
+    pub(crate) pos: &'a [Vec3A],
+    pub(crate) filter: &'a filter::Filter,
+    pub(crate) layout: Layout,
+    pub(crate) skip_far_cells: bool,
+}
 
 /// Which neighbour-search method is used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -43,6 +54,14 @@ impl Method {
         match self {
             Method::Rcut => "rcut",
             Method::Knn => "knn",
+        }
+    }
+
+    /// The other method (the panel's side-by-side partner, `compare`'s default pair).
+    pub fn other(self) -> Method {
+        match self {
+            Method::Rcut => Method::Knn,
+            Method::Knn => Method::Rcut,
         }
     }
 }
@@ -205,17 +224,14 @@ impl NeighborSearch {
                 let rings = self.rcut_rings();
                 cutoff[..n_dyn].iter_mut().for_each(|c| *c = rcut);
                 self.report = KnnReport::default();
-                rcut::fixed_radius(
-                    &self.grid,
+                let q = Search {
+                    grid: &self.grid,
                     pos,
-                    &self.filter,
+                    filter: &self.filter,
                     layout,
-                    rcut,
-                    rings,
-                    self.skip_far_cells,
-                    &mut self.interactions,
-                    &mut self.walls,
-                );
+                    skip_far_cells: self.skip_far_cells,
+                };
+                rcut::fixed_radius(&q, rcut, rings, &mut self.interactions, &mut self.walls);
             }
             Method::Knn => {
                 self.select_nearest(pos, layout, cutoff);
@@ -225,14 +241,17 @@ impl NeighborSearch {
                     0.0
                 };
                 let rings = self.union_rings(static_cut);
-                knn::union_lists(
-                    &self.grid,
+                let q = Search {
+                    grid: &self.grid,
                     pos,
-                    &self.filter,
+                    filter: &self.filter,
                     layout,
+                    skip_far_cells: self.skip_far_cells,
+                };
+                knn::union_lists(
+                    &q,
                     cutoff,
                     rings,
-                    self.skip_far_cells,
                     &mut self.knn_scratch,
                     &mut self.interactions,
                     &mut self.walls,
@@ -252,14 +271,17 @@ impl NeighborSearch {
 
     /// [`Self::find_nearest`] on the positions already in the filter.
     fn select_nearest(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) -> KnnReport {
-        self.report = knn::select_nearest(
-            &self.grid,
+        let q = Search {
+            grid: &self.grid,
             pos,
-            &self.filter,
+            filter: &self.filter,
             layout,
+            skip_far_cells: self.skip_far_cells,
+        };
+        self.report = knn::select_nearest(
+            &q,
             self.settings.neighbors,
             self.settings.exact,
-            self.skip_far_cells,
             &mut self.directed,
             &mut cutoff[..layout.n_dynamic],
             &mut self.knn_scratch,

@@ -1,9 +1,7 @@
 //! Constant cut-off radius (method A): j is a neighbour of i iff `r_ij < rcut`.
 
-use super::filter::Filter;
 use super::lists::build_pair;
-use super::{CellGrid, Layout, NeighborLists};
-use glam::Vec3A;
+use super::{NeighborLists, Search};
 
 /// Fill, for each dynamic point, `fluid` with every other dynamic point closer than `rcut`
 /// and `walls` with every static point closer than `rcut`, scanning the cells within
@@ -11,18 +9,20 @@ use glam::Vec3A;
 /// of cells are trimmed to the cells nearer than `rcut` (29% fewer candidates at `L = rcut`);
 /// without, every cell of the block is scanned, as the paper does. Lists are symmetric and
 /// the same either way. `filter` holds the same positions as `pos`.
-#[allow(clippy::too_many_arguments)]
-pub fn fixed_radius(
-    grid: &CellGrid,
-    pos: &[Vec3A],
-    filter: &Filter,
-    layout: Layout,
+pub(crate) fn fixed_radius(
+    q: &Search<'_>,
     rcut: f32,
     rings: usize,
-    skip_far_cells: bool,
     fluid: &mut NeighborLists,
     walls: &mut NeighborLists,
 ) {
+    let Search {
+        grid,
+        pos,
+        filter,
+        layout,
+        skip_far_cells,
+    } = *q;
     let r2 = rcut * rcut;
     let off = layout.static_offset;
     build_pair(fluid, walls, layout.n_dynamic, |i, out, out_w| {
@@ -30,9 +30,9 @@ pub fn fixed_radius(
         let c = grid.coords_clamped(x);
         let scan = |a: usize, b: usize| {
             let range = grid.dyn_range(a, b);
-            filter.within(range.start, range.end, x, r2, i, out);
+            filter.within(range, x, r2, i, out);
             let range = grid.static_range(a, b);
-            filter.within(off + range.start, off + range.end, x, r2, usize::MAX, out_w);
+            filter.within(off + range.start..off + range.end, x, r2, usize::MAX, out_w);
         };
         // The paper's search takes the plain block visit: through the trimmed visitor with
         // an infinite reach it would pay for gap tests that skip nothing.

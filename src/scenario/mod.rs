@@ -3,11 +3,12 @@
 //! rejected; every value is checked before a run starts (see [`validate`]).
 
 pub mod build;
-pub mod error;
+pub(crate) mod error;
 pub mod load;
-pub mod validate;
+pub(crate) mod validate;
 
 use crate::neighbors::Method;
+use crate::params;
 use crate::sph::{DensityDiffusion, DensityMode, DensityUpdate, KernelKind, Slip};
 use serde::{Deserialize, Serialize};
 
@@ -91,12 +92,20 @@ pub struct Tank {
     #[serde(default = "yes")]
     pub walls: bool,
     /// Wall condition of the viscous terms: `free` (no tangential drag) or `no_slip`.
-    #[serde(default)]
+    #[serde(default = "default_slip")]
     pub slip: Slip,
 }
 
 fn yes() -> bool {
-    true
+    params::WALLS.default_flag()
+}
+
+fn default_slip() -> Slip {
+    params::SLIP.default_choice()
+}
+
+fn default_density_update() -> DensityUpdate {
+    params::DENSITY_UPDATE.default_choice()
 }
 
 /// Which wall of the tank.
@@ -186,11 +195,11 @@ pub struct Fluid {
 impl Default for Fluid {
     fn default() -> Self {
         Fluid {
-            density: 1000.0,
-            speed_of_sound: 15.0,
-            alpha: 0.02,
-            viscosity: 0.0,
-            initial: Initial::Hydrostatic,
+            density: params::FLUID_DENSITY.default_real() as f32,
+            speed_of_sound: params::SPEED_OF_SOUND.default_real() as f32,
+            alpha: params::ALPHA.default_real() as f32,
+            viscosity: params::VISCOSITY.default_real() as f32,
+            initial: params::INITIAL.default_choice(),
             velocity: [0.0; 3],
         }
     }
@@ -215,11 +224,11 @@ pub struct Neighbors {
 impl Default for Neighbors {
     fn default() -> Self {
         Neighbors {
-            method: Method::Rcut,
-            count: 35,
+            method: params::METHOD.default_choice(),
+            count: params::COUNT.default_integer() as usize,
             rcut: None,
-            cell_factor: 1.0,
-            exact: false,
+            cell_factor: params::CELL_FACTOR.default_real() as f32,
+            exact: params::EXACT.default_flag(),
         }
     }
 }
@@ -241,10 +250,10 @@ pub struct Sph {
 impl Default for Sph {
     fn default() -> Self {
         Sph {
-            kernel: KernelKind::Cubic,
-            density: DensityMode::Continuity,
-            density_diffusion: DensityDiffusion::default(),
-            delta: 0.1,
+            kernel: params::KERNEL.default_choice(),
+            density: params::DENSITY.default_choice(),
+            density_diffusion: params::DENSITY_DIFFUSION.default_choice(),
+            delta: params::DELTA.default_real() as f32,
         }
     }
 }
@@ -263,12 +272,12 @@ pub struct Time {
     pub dt: Option<f32>,
     /// How a step advances the continuity equation's density: `split` (time-symmetric) or
     /// `end` (first order).
-    #[serde(default)]
+    #[serde(default = "default_density_update")]
     pub density_update: DensityUpdate,
 }
 
 fn default_cfl() -> f32 {
-    0.2
+    params::CFL.default_real() as f32
 }
 
 /// Output sampling of the time series.
@@ -282,7 +291,7 @@ pub struct Output {
 impl Default for Output {
     fn default() -> Self {
         Output {
-            sample_interval: 0.0,
+            sample_interval: params::SAMPLE_INTERVAL.default_real(),
         }
     }
 }
@@ -373,6 +382,37 @@ impl Scenario {
             rcut: self.resolved_rcut(),
             cell_factor: self.neighbors.cell_factor,
             exact: self.neighbors.exact,
+        }
+    }
+
+    /// The scenario with these neighbour settings (rcut given explicitly).
+    pub fn with_neighbor_settings(&self, st: crate::neighbors::NeighborSettings) -> Scenario {
+        let mut s = self.clone();
+        s.neighbors.method = st.method;
+        s.neighbors.count = st.neighbors;
+        s.neighbors.rcut = Some(st.rcut);
+        s.neighbors.cell_factor = st.cell_factor;
+        s.neighbors.exact = st.exact;
+        s
+    }
+
+    /// The solver's physical parameters.
+    pub fn sph_params(&self) -> crate::sph::SphParams {
+        crate::sph::SphParams {
+            rho0: self.fluid.density,
+            speed_of_sound: self.fluid.speed_of_sound,
+            alpha: self.fluid.alpha,
+            viscosity: self.fluid.viscosity,
+            gravity: glam::Vec3A::from(self.gravity),
+            kernel: self.sph.kernel,
+            density: self.sph.density,
+            density_update: self.time.density_update,
+            diffusion: self.sph.density_diffusion,
+            delta: self.sph.delta,
+            slip: self.tank.slip,
+            cfl: self.time.cfl,
+            fixed_dt: self.time.dt,
+            mass: self.fluid.density * self.particle_volume(),
         }
     }
 

@@ -9,22 +9,6 @@ fn fail(key: &str, msg: impl Into<String>) -> Check {
     Err((key.to_string(), msg.into()))
 }
 
-fn positive(key: &str, v: f64) -> Check {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        fail(key, format!("must be a finite number > 0 (got {v})"))
-    }
-}
-
-fn non_negative(key: &str, v: f64) -> Check {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        fail(key, format!("must be a finite number ≥ 0 (got {v})"))
-    }
-}
-
 fn finite3(key: &str, v: [f32; 3]) -> Check {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
@@ -54,7 +38,8 @@ pub fn validate(s: &Scenario) -> Check {
     if s.name.trim().is_empty() {
         return fail("name", "must not be empty");
     }
-    positive("spacing", s.spacing as f64)?;
+    // Every registered parameter against its declared range first.
+    crate::params::check(s)?;
     finite3("gravity", s.gravity)?;
     ordered("tank", s.tank.min, s.tank.max)?;
     let dx = s.spacing;
@@ -68,12 +53,6 @@ pub fn validate(s: &Scenario) -> Check {
                 ),
             );
         }
-    }
-    if s.tank.layers > 16 {
-        return fail(
-            "tank.layers",
-            format!("at most 16 wall layers (got {})", s.tank.layers),
-        );
     }
     if s.tank.openings.len() > crate::solver::MAX_OPENINGS {
         return fail(
@@ -114,10 +93,6 @@ pub fn validate(s: &Scenario) -> Check {
             return fail("domain", "the computational domain must contain the tank");
         }
     }
-    positive("fluid.density", s.fluid.density as f64)?;
-    positive("fluid.speed_of_sound", s.fluid.speed_of_sound as f64)?;
-    non_negative("fluid.alpha", s.fluid.alpha as f64)?;
-    non_negative("fluid.viscosity", s.fluid.viscosity as f64)?;
     finite3("fluid.velocity", s.fluid.velocity)?;
     if s.blocks.is_empty() {
         return fail(
@@ -146,18 +121,7 @@ pub fn validate(s: &Scenario) -> Check {
         }
     }
     let n = &s.neighbors;
-    if n.count < 1 {
-        return fail("neighbors.count", "N must be at least 1");
-    }
-    if n.count > 10_000 {
-        return fail(
-            "neighbors.count",
-            format!("N must be at most 10000 (got {})", n.count),
-        );
-    }
-    positive("neighbors.cell_factor", n.cell_factor as f64)?;
     if let Some(r) = n.rcut {
-        positive("neighbors.rcut", r as f64)?;
         let size = (0..3)
             .map(|a| s.tank.max[a] - s.tank.min[a])
             .fold(f32::MAX, f32::min);
@@ -166,15 +130,6 @@ pub fn validate(s: &Scenario) -> Check {
                 "neighbors.rcut",
                 format!(
                     "the cut-off radius {r} is larger than the tank's smallest dimension {size}"
-                ),
-            );
-        }
-        if r < 0.5 * dx {
-            return fail(
-                "neighbors.rcut",
-                format!(
-                    "the cut-off radius {r} is below half a spacing ({}): no particle would have a neighbour",
-                    0.5 * dx
                 ),
             );
         }
@@ -208,26 +163,6 @@ pub fn validate(s: &Scenario) -> Check {
             ),
         );
     }
-    positive(
-        "sph.delta",
-        if s.sph.density_diffusion != crate::sph::DensityDiffusion::None {
-            s.sph.delta as f64
-        } else {
-            1.0
-        },
-    )?;
-    positive("time.end", s.time.end)?;
-    positive("time.cfl", s.time.cfl as f64)?;
-    if s.time.cfl > 2.0 {
-        return fail(
-            "time.cfl",
-            format!("must be at most 2 (got {}); 0.1–0.4 is usual", s.time.cfl),
-        );
-    }
-    if let Some(dt) = s.time.dt {
-        positive("time.dt", dt as f64)?;
-    }
-    non_negative("output.sample_interval", s.output.sample_interval)?;
     let mut names = std::collections::HashSet::new();
     for (k, p) in s.probes.iter().enumerate() {
         let key = format!("probes.{k}");

@@ -2,12 +2,12 @@
 //! `neighbors`, `force-density` and `stats`. The solver owns its state and every buffer;
 //! loggers and user interfaces observe it between steps and never reach inside a step.
 
-pub mod blowup;
-pub mod geometry;
-pub mod phases;
-pub mod probes;
-pub mod skips;
-pub mod state;
+pub(crate) mod blowup;
+pub(crate) mod geometry;
+pub(crate) mod phases;
+pub(crate) mod probes;
+pub(crate) mod skips;
+pub(crate) mod state;
 pub mod stats;
 
 pub use blowup::{BlowUp, Limits};
@@ -116,23 +116,7 @@ impl Solver {
     /// Build the solver for a (validated) scenario.
     pub fn from_scenario(s: &Scenario) -> Solver {
         let scene = build::build(s);
-        let g = Vec3A::from(s.gravity);
-        let params = SphParams {
-            rho0: s.fluid.density,
-            speed_of_sound: s.fluid.speed_of_sound,
-            alpha: s.fluid.alpha,
-            viscosity: s.fluid.viscosity,
-            gravity: g,
-            kernel: s.sph.kernel,
-            density: s.sph.density,
-            density_update: s.time.density_update,
-            diffusion: s.sph.density_diffusion,
-            delta: s.sph.delta,
-            slip: s.tank.slip,
-            cfl: s.time.cfl,
-            fixed_dt: s.time.dt,
-            mass: s.fluid.density * s.particle_volume(),
-        };
+        let params = s.sph_params();
         let settings = s.neighbor_settings();
         let geometry = Geometry {
             tank_min: scene.tank_min,
@@ -374,13 +358,13 @@ impl Solver {
         let t6 = Instant::now();
         // The first half of a split density update is a pair pass: timed as force-density.
         let half = half.as_secs_f64();
-        self.phases = PhaseTimes([
-            (t1 - t0 + (t5 - t4)).as_secs_f64() - half,
-            (t2 - t1).as_secs_f64(),
-            (t3 - t2).as_secs_f64(),
-            (t4 - t3).as_secs_f64() + half,
-            (t6 - t5).as_secs_f64(),
-        ]);
+        self.phases = PhaseTimes::from_fn(|ph| match ph {
+            Phase::Moving => (t1 - t0 + (t5 - t4)).as_secs_f64() - half,
+            Phase::Collecting => (t2 - t1).as_secs_f64(),
+            Phase::Neighbors => (t3 - t2).as_secs_f64(),
+            Phase::ForceDensity => (t4 - t3).as_secs_f64() + half,
+            Phase::Stats => (t6 - t5).as_secs_f64(),
+        });
         self.totals += self.phases;
         verdict
     }
@@ -620,8 +604,10 @@ impl Solver {
                     params.kernel,
                     params.mass,
                     &s.packed.xr,
-                    &p.cutoff,
-                    lists,
+                    forces::Support {
+                        cutoff: &p.cutoff,
+                        lists,
+                    },
                     &mut s.cache,
                     &mut p.rho[..n],
                 ),
@@ -666,7 +652,6 @@ impl Solver {
                 rho: &p.rho,
                 pressure: &p.pressure,
                 cutoff: &p.cutoff,
-                wall_offset: p.n_fluid,
             };
             boundary::wall_pressure(k, params, fields, &search.wall_lists, walls, &mut s.walls);
             {
@@ -705,8 +690,10 @@ impl Solver {
                 k,
                 params,
                 &s.packed,
-                &p.cutoff,
-                lists,
+                forces::Support {
+                    cutoff: &p.cutoff,
+                    lists,
+                },
                 &s.cache,
                 &mut p.acc[..n],
                 &mut s.bounds,

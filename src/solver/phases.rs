@@ -43,14 +43,34 @@ pub const PHASE_NAMES: [&str; 5] = [
     "stats",
 ];
 
-/// Seconds spent in each phase (of one step, or summed over a run).
+/// Seconds spent in each phase (of one step, or summed over a run), indexed by [`Phase`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct PhaseTimes(pub [f64; 5]);
+pub struct PhaseTimes([f64; 5]);
 
 impl PhaseTimes {
+    /// Build from a function of the phase.
+    pub fn from_fn(mut f: impl FnMut(Phase) -> f64) -> PhaseTimes {
+        PhaseTimes(Phase::ALL.map(&mut f))
+    }
+
     /// Sum over the phases.
     pub fn total(&self) -> f64 {
         self.0.iter().sum()
+    }
+
+    /// Each phase with its time, in loop order.
+    pub fn iter(&self) -> impl Iterator<Item = (Phase, f64)> + '_ {
+        Phase::ALL.into_iter().zip(self.0)
+    }
+
+    /// Every time transformed (e.g. to milliseconds per step).
+    pub fn map(&self, f: impl Fn(f64) -> f64) -> PhaseTimes {
+        PhaseTimes(self.0.map(f))
+    }
+
+    /// The phase that took longest.
+    pub fn max(&self) -> f64 {
+        self.0.iter().copied().fold(0.0, f64::max)
     }
 }
 
@@ -69,8 +89,8 @@ impl IndexMut<Phase> for PhaseTimes {
 
 impl AddAssign for PhaseTimes {
     fn add_assign(&mut self, o: PhaseTimes) {
-        for k in 0..5 {
-            self.0[k] += o.0[k];
+        for (a, b) in self.0.iter_mut().zip(o.0) {
+            *a += b;
         }
     }
 }

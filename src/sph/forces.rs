@@ -111,8 +111,7 @@ pub fn self_weight(kind: KernelKind, cutoff: f32) -> f32 {
     }
 }
 
-/// Read-only particle fields, indexed like the neighbour lists (fluid first, walls from
-/// `wall_offset` on).
+/// Read-only particle fields, indexed like the neighbour lists (fluid first, then walls).
 #[derive(Clone, Copy)]
 pub struct Fields<'a> {
     /// Positions.
@@ -125,8 +124,6 @@ pub struct Fields<'a> {
     pub pressure: &'a [f32],
     /// Cut-off radii.
     pub cutoff: &'a [f32],
-    /// First wall index.
-    pub wall_offset: usize,
 }
 
 /// The fluid and wall partners of each fluid particle.
@@ -138,17 +135,13 @@ pub struct Partners<'a> {
     pub walls: &'a NeighborLists,
 }
 
-impl Partners<'_> {
-    /// Visit the partners of fluid particle `i`: `f(j, is_wall)`.
-    #[inline]
-    pub fn each(&self, i: usize, mut f: impl FnMut(usize, bool)) {
-        for &j in self.fluid.row(i) {
-            f(j as usize, false);
-        }
-        for &j in self.walls.row(i) {
-            f(j as usize, true);
-        }
-    }
+/// The support of each fluid particle's kernel: its cut-off radius and its partners.
+#[derive(Clone, Copy)]
+pub struct Support<'a> {
+    /// Cut-off radius of every particle (fluid, then walls).
+    pub cutoff: &'a [f32],
+    /// The partner lists.
+    pub lists: Partners<'a>,
 }
 
 /// Per-pair values kept from the density pass for the force pass: the kernel gradient
@@ -216,17 +209,16 @@ fn xyz(v: Vec4) -> Vec3A {
 
 /// Kernel-summation density of the fluid rows `0..rho.len()`; also fills `cache`.
 /// `xr` must hold the positions.
-#[allow(clippy::too_many_arguments)]
 pub fn summation_density<P: PairKernel>(
     k: P,
     kind: KernelKind,
     mass: f32,
     xr: &[Vec4],
-    cutoff: &[f32],
-    lists: Partners<'_>,
+    support: Support<'_>,
     cache: &mut PairCache,
     rho: &mut [f32],
 ) {
+    let Support { cutoff, lists } = support;
     cache.fit(lists);
     let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
         let (xi, ci) = (xyz(xr[i]), cutoff[i]);
@@ -432,17 +424,16 @@ pub fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
 /// free-slip walls the artificial viscosity sees only the normal approach) and gravity, from the packed fields and the
 /// kernel gradients of `cache`. Returns the bounds that set the next time step. `bounds`
 /// is per-chunk scratch kept by the caller.
-#[allow(clippy::too_many_arguments)]
 pub fn fluid_forces<P: PairKernel>(
     k: P,
     p: &SphParams,
     packed: &Packed,
-    cutoff: &[f32],
-    lists: Partners<'_>,
+    support: Support<'_>,
     cache: &PairCache,
     acc: &mut [Vec3A],
     bounds: &mut Vec<StepBounds>,
 ) -> StepBounds {
+    let Support { cutoff, lists } = support;
     let n = acc.len();
     let n_chunks = n.div_ceil(CHUNK_ROWS);
     bounds.clear();

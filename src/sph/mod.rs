@@ -2,12 +2,12 @@
 //! passes, the wall treatment and the time-step criteria. Nothing here knows how
 //! neighbours were found; it receives flat interaction lists.
 
-pub mod boundary;
+pub(crate) mod boundary;
 pub mod diffusion;
-pub mod eos;
-pub mod forces;
+pub(crate) mod eos;
+pub(crate) mod forces;
 pub mod kernel;
-pub mod timestep;
+pub(crate) mod timestep;
 
 use glam::Vec3A;
 use serde::{Deserialize, Serialize};

@@ -5,7 +5,7 @@
 
 use super::panel::{PanelState, panel_ui};
 use super::worker::{Command, LiveSink, Notify, Status, Worker, WorkerOptions};
-use crate::neighbors::Method;
+use crate::params;
 use crate::scenario::Scenario;
 use rerun::external::re_log_channel::{self, LogSource};
 use rerun::external::{re_viewer, tokio};
@@ -202,12 +202,9 @@ pub fn run_app(
                 .is_some_and(|l| l.step >= at || l.blew_up.is_some())
         });
         if let Some(st) = st {
-            let m = match st.lanes[0].settings.method {
-                Method::Rcut => Method::Knn,
-                Method::Knn => Method::Rcut,
-            };
+            let m = st.lanes[0].settings.method.other();
             panel.lanes[0].method = m;
-            worker.send(Command::SetMethod { lane: 0, method: m });
+            worker.send(Command::set(Some(0), &params::METHOD, m.name()));
         }
     }
     if app.screenshot.is_some() && app.screenshot_after_steps > 0 {

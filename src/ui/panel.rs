@@ -7,9 +7,9 @@
 use super::worker::{Command, Status};
 use crate::bench::calibrate::Calibration;
 use crate::neighbors::{Method, NeighborSettings, count_for_radius, radius_for_count};
+use crate::params::{self, Live, Param, Range, Value};
 use crate::scenario::Scenario;
-use crate::solver::PHASE_NAMES;
-use crate::sph::{DensityDiffusion, DensityMode, KernelKind, Slip};
+use crate::solver::PhaseTimes;
 use egui::{Color32, DragValue, Response, RichText, Sense, Ui, vec2};
 use std::path::{Path, PathBuf};
 
@@ -67,27 +67,6 @@ impl LaneEdit {
     }
 }
 
-/// Physical constants the panel edits.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ParamEdit {
-    /// Kernel.
-    pub kernel: KernelKind,
-    /// Density mode.
-    pub density: DensityMode,
-    /// Density-diffusion form.
-    pub diffusion: DensityDiffusion,
-    /// Wall condition of the viscous terms.
-    pub slip: Slip,
-    /// Speed of sound (m/s).
-    pub speed_of_sound: f32,
-    /// Artificial viscosity α.
-    pub alpha: f32,
-    /// Kinematic viscosity ν (m²/s).
-    pub viscosity: f32,
-    /// CFL number.
-    pub cfl: f32,
-}
-
 /// Everything the panel shows and edits, and the commands it produced.
 pub struct PanelState {
     /// Commands produced since the last [`PanelState::take_commands`].
@@ -102,8 +81,8 @@ pub struct PanelState {
     pub lanes: [LaneEdit; 2],
     /// Two runs in lockstep.
     pub side_by_side: bool,
-    /// Physical constants.
-    pub params: ParamEdit,
+    /// The live parameters shared by both runs, with their values (from the registry).
+    pub params: Vec<(&'static Param, Value)>,
     /// How N and rcut are matched.
     pub matching: Matching,
     /// The scenario's calibration, if it has one.
@@ -129,7 +108,7 @@ impl PanelState {
         let settings = s.neighbor_settings();
         let a = LaneEdit::from_settings(&settings);
         let b = LaneEdit {
-            method: other(a.method),
+            method: a.method.other(),
             ..a
         };
         let dir = path
@@ -148,16 +127,10 @@ impl PanelState {
             spacing: s.spacing,
             lanes: [a, b],
             side_by_side: false,
-            params: ParamEdit {
-                kernel: s.sph.kernel,
-                density: s.sph.density,
-                diffusion: s.sph.density_diffusion,
-                slip: s.tank.slip,
-                speed_of_sound: s.fluid.speed_of_sound,
-                alpha: s.fluid.alpha,
-                viscosity: s.fluid.viscosity,
-                cfl: s.time.cfl,
-            },
+            params: params::values(s)
+                .into_iter()
+                .filter(|(p, _)| p.live == Live::Shared)
+                .collect(),
             matching: Matching::Theory,
             calibration: None,
             calibration_note: String::new(),
@@ -213,22 +186,12 @@ impl PanelState {
             }
             if new_file && s.lanes.len() == 1 {
                 self.lanes[1] = LaneEdit {
-                    method: other(self.lanes[0].method),
+                    method: self.lanes[0].method.other(),
                     ..self.lanes[0]
                 };
             }
             self.side_by_side = s.lanes.len() == 2;
-            let p = s.params;
-            self.params = ParamEdit {
-                kernel: p.kernel,
-                density: p.density,
-                diffusion: p.diffusion,
-                slip: p.slip,
-                speed_of_sound: p.speed_of_sound,
-                alpha: p.alpha,
-                viscosity: p.viscosity,
-                cfl: p.cfl,
-            };
+            self.params = s.params.clone();
             if new_file {
                 self.load_calibration();
             }
@@ -259,13 +222,6 @@ impl PanelState {
 
     fn push(&mut self, c: Command) {
         self.outbox.push(c);
-    }
-}
-
-fn other(m: Method) -> Method {
-    match m {
-        Method::Rcut => Method::Knn,
-        Method::Knn => Method::Rcut,
     }
 }
 
@@ -392,10 +348,7 @@ fn lane_ui(ui: &mut Ui, state: &mut PanelState, k: usize) {
         "constant number of neighbours",
     );
     if lane.method != before.method {
-        state.push(Command::SetMethod {
-            lane: k,
-            method: lane.method,
-        });
+        state.push(Command::set(Some(k), &params::METHOD, lane.method.name()));
     }
     ui.horizontal(|ui| {
         ui.label("cell factor");
@@ -404,24 +357,26 @@ fn lane_ui(ui: &mut Ui, state: &mut PanelState, k: usize) {
             if ui.selectable_label(on, format!("{f:?}")).clicked() && !on {
                 lane.custom = false;
                 lane.cell_factor = f;
-                state.push(Command::SetCellFactor { lane: k, factor: f });
+                state.push(Command::set(Some(k), &params::CELL_FACTOR, f));
             }
         }
         if ui.selectable_label(lane.custom, "custom").clicked() {
             lane.custom = true;
         }
         if lane.custom {
+            let (lo, hi) = params::CELL_FACTOR.bounds(state.spacing as f64);
             let r = ui.add(
                 DragValue::new(&mut lane.cell_factor)
-                    .range(0.5..=3.0)
+                    .range(lo..=hi)
                     .speed(0.01)
                     .max_decimals(3),
             );
             if committed(&r) {
-                state.push(Command::SetCellFactor {
-                    lane: k,
-                    factor: lane.cell_factor,
-                });
+                state.push(Command::set(
+                    Some(k),
+                    &params::CELL_FACTOR,
+                    lane.cell_factor,
+                ));
             }
         }
     });
@@ -430,14 +385,20 @@ fn lane_ui(ui: &mut Ui, state: &mut PanelState, k: usize) {
     let mut rc = lane.rcut;
     let mut edited = false;
     ui.horizontal(|ui| {
-        let r = ui.add(DragValue::new(&mut n).range(4..=400).prefix("N = "));
+        let (lo, hi) = params::COUNT.bounds(state.spacing as f64);
+        let r = ui.add(
+            DragValue::new(&mut n)
+                .range(lo.max(2.0) as usize..=hi as usize)
+                .prefix("N = "),
+        );
         if committed(&r) {
             rc = state.rcut_for(n);
             edited = true;
         }
+        let (lo, hi) = params::RCUT.bounds(state.spacing as f64);
         let r = ui.add(
             DragValue::new(&mut rc)
-                .range(0.1 * state.spacing..=8.0 * state.spacing)
+                .range(lo as f32..=hi as f32)
                 .speed(0.00002)
                 .max_decimals(6)
                 .prefix("rcut = ")
@@ -451,10 +412,9 @@ fn lane_ui(ui: &mut Ui, state: &mut PanelState, k: usize) {
     if edited && (n != lane.count || rc != lane.rcut) {
         lane.count = n;
         lane.rcut = rc;
-        state.push(Command::SetNeighbors {
-            lane: k,
-            count: n,
-            rcut: rc,
+        state.push(Command::Set {
+            lane: Some(k),
+            changes: vec![(&params::COUNT, n.into()), (&params::RCUT, rc.into())],
         });
     }
     let shown = match lane.method {
@@ -476,7 +436,7 @@ fn lane_ui(ui: &mut Ui, state: &mut PanelState, k: usize) {
         let mut ex = lane.exact;
         if ui.checkbox(&mut ex, "exact N nearest").changed() {
             lane.exact = ex;
-            state.push(Command::SetExact { lane: k, exact: ex });
+            state.push(Command::set(Some(k), &params::EXACT, ex));
         }
     }
     state.lanes[k] = lane;
@@ -494,87 +454,74 @@ fn lane_ui(ui: &mut Ui, state: &mut PanelState, k: usize) {
     }
 }
 
+/// The shared live parameters, one widget each, as the registry declares them.
 fn params_ui(ui: &mut Ui, state: &mut PanelState) {
     ui.strong("Physics");
-    let mut p = state.params;
+    let dx = state.spacing as f64;
+    let mut changed = Vec::new();
     egui::Grid::new("params").num_columns(2).show(ui, |ui| {
-        ui.label("kernel");
-        ui.horizontal(|ui| {
-            ui.radio_value(&mut p.kernel, KernelKind::Cubic, "cubic");
-            ui.radio_value(&mut p.kernel, KernelKind::Wendland, "Wendland C2");
-        });
-        ui.end_row();
-        ui.label("density");
-        ui.horizontal(|ui| {
-            ui.radio_value(&mut p.density, DensityMode::Continuity, "continuity");
-            ui.radio_value(&mut p.density, DensityMode::Summation, "summation");
-        });
-        ui.end_row();
-        ui.label("density diffusion");
-        ui.horizontal(|ui| {
-            for d in DensityDiffusion::ALL {
-                ui.radio_value(&mut p.diffusion, d, d.name())
-                    .on_hover_text(d.citation());
+        for (p, v) in state.params.iter_mut() {
+            ui.label(p.label).on_hover_text(p.description);
+            if let Some(new) = param_widget(ui, p, v, dx) {
+                *v = new.clone();
+                changed.push((*p, new));
             }
-        });
-        ui.end_row();
-        ui.label("walls");
-        ui.horizontal(|ui| {
-            ui.radio_value(&mut p.slip, Slip::Free, "free slip");
-            ui.radio_value(&mut p.slip, Slip::NoSlip, "no slip");
-        });
-        ui.end_row();
-        ui.label("speed of sound");
-        let r = ui.add(
-            DragValue::new(&mut p.speed_of_sound)
-                .range(1.0..=2000.0)
-                .speed(0.1)
-                .suffix(" m/s"),
-        );
-        if committed(&r) {
-            state
-                .outbox
-                .push(Command::SetSpeedOfSound(p.speed_of_sound));
+            ui.end_row();
         }
-        ui.end_row();
-        ui.label("artificial viscosity α");
-        let r = ui.add(DragValue::new(&mut p.alpha).range(0.0..=1.0).speed(0.001));
-        if committed(&r) {
-            state.outbox.push(Command::SetAlpha(p.alpha));
-        }
-        ui.end_row();
-        ui.label("viscosity ν");
-        let r = ui.add(
-            DragValue::new(&mut p.viscosity)
-                .range(0.0..=1e-2)
-                .speed(1e-7)
-                .max_decimals(8)
-                .suffix(" m²/s"),
-        );
-        if committed(&r) {
-            state.outbox.push(Command::SetViscosity(p.viscosity));
-        }
-        ui.end_row();
-        ui.label("CFL");
-        let r = ui.add(DragValue::new(&mut p.cfl).range(0.01..=1.0).speed(0.005));
-        if committed(&r) {
-            state.outbox.push(Command::SetCfl(p.cfl));
-        }
-        ui.end_row();
     });
-    if p.kernel != state.params.kernel {
-        state.outbox.push(Command::SetKernel(p.kernel));
+    for (p, v) in changed {
+        state.push(Command::set(None, p, v));
     }
-    if p.density != state.params.density {
-        state.outbox.push(Command::SetDensity(p.density));
+}
+
+/// One parameter's widget; returns the new value when an edit is complete.
+fn param_widget(ui: &mut Ui, p: &Param, v: &Value, dx: f64) -> Option<Value> {
+    let unit = if p.unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {}", p.unit)
+    };
+    match (p.range, v) {
+        (Range::Choice(cs), Value::Choice(cur)) => {
+            let mut pick = cur.clone();
+            ui.horizontal(|ui| {
+                for c in cs {
+                    ui.radio_value(&mut pick, c.name.to_string(), c.label);
+                }
+            });
+            (pick != *cur).then_some(Value::Choice(pick))
+        }
+        (Range::Flag, Value::Flag(b)) => {
+            let mut on = *b;
+            ui.checkbox(&mut on, "")
+                .changed()
+                .then_some(Value::Flag(on))
+        }
+        (Range::Integer { .. }, Value::Integer(n)) => {
+            let (lo, hi) = p.bounds(dx);
+            let mut x = *n;
+            let r = ui.add(DragValue::new(&mut x).range(lo as i64..=hi as i64));
+            (committed(&r) && x != *n).then_some(Value::Integer(x))
+        }
+        (Range::Real { .. }, Value::Real(cur)) => {
+            let (lo, hi) = p.bounds(dx);
+            let mut x = *cur;
+            // A drag moves the value by about 1% of its size (ν is 1e-6, c is 15).
+            let speed = (x.abs() * 0.01).max(hi * 1e-7);
+            let r = ui.add(
+                DragValue::new(&mut x)
+                    .range(lo..=hi)
+                    .speed(speed)
+                    .max_decimals(8)
+                    .suffix(unit),
+            );
+            (committed(&r) && x != *cur).then_some(Value::Real(x))
+        }
+        (_, v) => {
+            ui.label(v.to_string());
+            None
+        }
     }
-    if p.diffusion != state.params.diffusion {
-        state.outbox.push(Command::SetDiffusion(p.diffusion));
-    }
-    if p.slip != state.params.slip {
-        state.outbox.push(Command::SetSlip(p.slip));
-    }
-    state.params = p;
 }
 
 /// Colours of the five phases in the bar plot.
@@ -629,23 +576,27 @@ fn readouts_ui(ui: &mut Ui, state: &PanelState) {
 }
 
 /// The five phase times of the current step as horizontal bars (ms).
-fn phase_bars(ui: &mut Ui, ms: &[f64; 5]) {
-    let total: f64 = ms.iter().sum();
-    let max = ms.iter().cloned().fold(1e-9, f64::max);
+fn phase_bars(ui: &mut Ui, ms: &PhaseTimes) {
+    let total = ms.total();
+    let max = ms.max().max(1e-9);
     ui.label(format!("phase times of this step: {total:.3} ms"));
     let w = ui.available_width().clamp(120.0, 400.0);
-    for (k, name) in PHASE_NAMES.iter().enumerate() {
+    for (ph, t) in ms.iter() {
         ui.horizontal(|ui| {
-            ui.add_sized([90.0, 14.0], egui::Label::new(RichText::new(*name).small()));
+            ui.add_sized(
+                [90.0, 14.0],
+                egui::Label::new(RichText::new(ph.name()).small()),
+            );
             let bar_w = (w - 170.0).max(40.0);
             let (rect, _) = ui.allocate_exact_size(vec2(bar_w, 10.0), Sense::hover());
-            let frac = (ms[k] / max).clamp(0.0, 1.0) as f32;
+            let frac = (t / max).clamp(0.0, 1.0) as f32;
             let mut bar = rect;
             bar.set_width((rect.width() * frac).max(1.0));
             ui.painter()
                 .rect_filled(rect, 0.0, ui.visuals().extreme_bg_color);
-            ui.painter().rect_filled(bar, 0.0, PHASE_COLOURS[k]);
-            ui.small(format!("{:.3}", ms[k]));
+            ui.painter()
+                .rect_filled(bar, 0.0, PHASE_COLOURS[ph as usize]);
+            ui.small(format!("{t:.3}"));
         });
     }
 }

@@ -1,0 +1,94 @@
+//! One run of the panel: its scenario, solver, logger and what the panel shows of it.
+
+use super::*;
+use crate::analysis::zero_energy;
+use crate::logging::RerunLogger;
+use crate::neighbors::NeighborSettings;
+use crate::scenario::Scenario;
+use crate::solver::Solver;
+
+pub(super) struct Lane {
+    /// The scenario with this lane's current settings (what a reset rebuilds).
+    pub(super) scenario: Scenario,
+    pub(super) solver: Solver,
+    pub(super) logger: Option<RerunLogger>,
+    pub(super) stepped_with: Option<NeighborSettings>,
+    pub(super) blew_up: Option<String>,
+    pub(super) noise: f64,
+}
+
+impl Lane {
+    pub(super) fn event(&mut self, text: &str, lvl: &str) {
+        if let Some(l) = &mut self.logger {
+            l.log_event(&self.solver, text, lvl);
+        }
+    }
+
+    pub(super) fn frame(&mut self) {
+        match &mut self.logger {
+            Some(l) => {
+                l.log_frame(&mut self.solver);
+                self.noise = zero_energy::rms(l.last_oscillation());
+            }
+            None => {
+                let mut z = Vec::new();
+                self.noise = zero_energy::pressure_noise(&self.solver, &mut z);
+            }
+        }
+    }
+
+    pub(super) fn status(&mut self, name: &str) -> LaneStatus {
+        let st = *self.solver.stats();
+        let s = &self.solver;
+        LaneStatus {
+            name: name.to_string(),
+            settings: s.search.settings,
+            stepped_with: self.stepped_with,
+            cell_edge: s.search.grid.cell_edge(),
+            step: s.step,
+            time: s.time,
+            dt: st.dt,
+            active: s.particles.n_active,
+            retired: s.retired,
+            phases_ms: s.phases.map(|t| 1e3 * t),
+            neighbors_mean: st.neighbors_mean,
+            cutoff_mean: st.cutoff_mean,
+            cutoff_min: st.cutoff_min,
+            cutoff_max: st.cutoff_max,
+            kinetic_energy: st.kinetic_energy,
+            pressure_noise: self.noise,
+            knn_fewer_than_n: st.knn.fewer_than_n,
+            knn_beyond_cell: st.knn.beyond_cell,
+            blew_up: self.blew_up.clone(),
+        }
+    }
+}
+
+/// One-line description of neighbour settings, for events.
+pub fn describe(s: &NeighborSettings, dx: f32) -> String {
+    let v = dx * dx * dx;
+    match s.method {
+        Method::Rcut => format!(
+            "rcut (rcut = {:.5} m, cell factor {})",
+            s.rcut, s.cell_factor
+        ),
+        Method::Knn => format!(
+            "knn (N = {}, rN = {:.5} m, cell factor {}{})",
+            s.neighbors,
+            s.r_n(v),
+            s.cell_factor,
+            if s.exact { ", exact" } else { "" }
+        ),
+    }
+}
+
+impl Lane {
+    pub(super) fn frame_noise_if_unlogged(&mut self) {
+        if self.logger.is_none() {
+            let mut z = Vec::new();
+            self.noise = zero_energy::pressure_noise(&self.solver, &mut z);
+        } else if let Some(l) = &self.logger {
+            self.noise = zero_energy::rms(l.last_oscillation());
+        }
+    }
+}
