@@ -291,6 +291,42 @@ pub const EXACT: Param = Param {
     )
 };
 
+/// Smoothed cut-off field (knn).
+pub const SMOOTH_CUTOFF: Param = Param {
+    aliases: &["smooth_cutoff", "smooth"],
+    default: Default::Flag(false),
+    live: Live::PerRun,
+    ..param(
+        "neighbors.smooth_cutoff",
+        "smoothed cut-off",
+        "knn: replace each rcut_i by the weighted mean of its own and its N−1 nearest neighbours' (one pass), so that it follows the neighbourhood rather than the single N-th neighbour.",
+    )
+};
+
+/// Walls counting towards N (knn).
+pub const WALLS_COUNT: Param = Param {
+    aliases: &["walls_count"],
+    default: Default::Flag(true),
+    live: Live::PerRun,
+    ..param(
+        "neighbors.walls_count",
+        "walls count towards N",
+        "knn: wall particles are candidates for the N nearest (the paper); false selects N fluid particles and takes walls as partners only.",
+    )
+};
+
+/// Grad-h terms for knn's per-particle cut-off.
+pub const GRAD_H: Param = Param {
+    aliases: &["grad_h"],
+    default: Default::Flag(false),
+    live: Live::Shared,
+    ..param(
+        "sph.grad_h",
+        "grad-h terms",
+        "knn: the terms the variable cut-off adds when the equations are derived from a Lagrangian (Springel & Hernquist 2002, with rcut_i the distance to the N-th neighbour): a pair force between each particle and its N-th neighbour and the matching density rate.",
+    )
+};
+
 /// The smoothing kernel.
 pub const KERNEL: Param = Param {
     aliases: &["kernel"],
@@ -511,10 +547,13 @@ pub const ALL: &[&Param] = &[
     &RCUT,
     &CELL_FACTOR,
     &EXACT,
+    &SMOOTH_CUTOFF,
+    &WALLS_COUNT,
     &KERNEL,
     &DENSITY,
     &DENSITY_DIFFUSION,
     &DELTA,
+    &GRAD_H,
     &SLIP,
     &LAYERS,
     &LID,
@@ -531,6 +570,19 @@ pub fn find(name: &str) -> Option<&'static Param> {
     ALL.iter()
         .copied()
         .find(|p| p.key == name || p.aliases.contains(&name))
+}
+
+/// `KEY=VALUE` with the key given by a registry alias (`c=30`, `diffusion=none`) rewritten
+/// to its scenario key; any other key is kept as it is.
+pub fn resolve_alias(assignment: &str) -> String {
+    match assignment.split_once('=') {
+        Some((k, v)) => {
+            let k = k.trim();
+            let key = find(k).map_or(k, |p| p.key);
+            format!("{key}={}", v.trim())
+        }
+        None => assignment.to_string(),
+    }
 }
 
 /// A parameter's value, as the registry sees it.

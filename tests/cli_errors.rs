@@ -176,12 +176,13 @@ fn bad_flags_exit_2_with_a_message() {
         ],
         &["larger than the 125 particles"],
     );
-    bad_flags(&["--cell-factor", "0"], &["neighbors.cell_factor", "> 0"]);
+    bad_flags(&["--cell-factor", "0"], &["neighbors.cell_factor", "≥ 0.5"]);
     bad_flags(&["--cell-factor", "-1"], &["neighbors.cell_factor"]);
     bad_flags(&["--rcut", "0"], &["neighbors.rcut"]);
     bad_flags(&["--rcut", "-0.1"], &["neighbors.rcut"]);
+    bad_flags(&["--rcut", "5"], &["neighbors.rcut", "16 spacings"]);
     bad_flags(
-        &["--rcut", "5"],
+        &["--rcut", "0.3", "--set", "tank.max=[0.2,0.2,0.25]"],
         &["neighbors.rcut", "larger than the tank"],
     );
     bad_flags(&["--method", "octree"], &["octree", "rcut, knn"]);
@@ -264,4 +265,38 @@ fn summary_has_the_documented_fields() {
     for k in ["kinetic_energy", "mean_neighbors", "mean_cutoff"] {
         assert_eq!(v["series"][k].as_array().unwrap().len(), n, "series.{k}");
     }
+}
+
+#[test]
+fn opening_outside_its_wall() {
+    bad_file(
+        "opening.toml",
+        |g| {
+            g.replace(
+                "[[blocks]]",
+                "[[tank.openings]]\nwall = \"x+\"\nmin = [0.05, 0.05]\nmax = [0.5, 0.1]\n\n[[blocks]]",
+            )
+        },
+        &["`tank.openings.0`", "within its wall"],
+    );
+}
+
+#[test]
+fn out_of_range_parameters_name_their_range() {
+    // The registry's bounds, as validation applies them.
+    bad_file(
+        "cfl.toml",
+        |g| g.replace("end = 0.01", "end = 0.01\ncfl = 2.5"),
+        &["`time.cfl`", "at most 2"],
+    );
+    bad_file(
+        "cell.toml",
+        |g| g.to_owned() + "[neighbors]\ncell_factor = 0.3\n",
+        &["`neighbors.cell_factor`", "≥ 0.5"],
+    );
+    bad_file(
+        "sound.toml",
+        |g| g.to_owned() + "[fluid]\nspeed_of_sound = 0.0\n",
+        &["`fluid.speed_of_sound`", "> 0"],
+    );
 }

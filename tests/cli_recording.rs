@@ -263,3 +263,61 @@ fn compare_logs_both_runs_into_one_recording() {
             .is_finite()
     );
 }
+
+/// `--spawn` without `rerun` on the PATH prints the install command and records to a file
+/// instead. PATH is emptied for the child only, so this runs (and can fail) where rerun is
+/// installed, as in CI.
+#[test]
+fn spawn_without_rerun_on_path_records_to_a_file() {
+    let addr = "127.0.0.1:9876".parse().unwrap();
+    if std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
+        eprintln!("skipped: a viewer listens on 9876 (rerun::spawn would use it)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("scenarios")).unwrap();
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/hydrostatic.toml"),
+        dir.path().join("scenarios/hydrostatic.toml"),
+    )
+    .unwrap();
+    let empty = dir.path().join("no-bin");
+    std::fs::create_dir(&empty).unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "scenarios/hydrostatic.toml",
+            "--quiet",
+            "--steps",
+            "10",
+            "--set",
+            "spacing=0.01",
+            "--spawn",
+        ];
+        args.extend_from_slice(extra);
+        Command::new(env!("CARGO_BIN_EXE_sphlab"))
+            .current_dir(dir.path())
+            .env("PATH", &empty)
+            .args(&args)
+            .output()
+            .unwrap()
+    };
+    let out = run(&[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("pip install rerun-sdk"), "{err}");
+    let files: Vec<_> = std::fs::read_dir(dir.path().join("recordings"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    verify(&files[0]);
+    // With --save too, the fallback is that file.
+    let out = run(&["--save", "mine.rrd"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    verify(&dir.path().join("mine.rrd"));
+}

@@ -261,9 +261,11 @@ fn the_still_tank_keeps_its_floor_pressure() {
         let (p, _, _) = still_tank(method, "molteni");
         let last = *p.last().unwrap();
         eprintln!("{method} molteni: floor pressure {last:.1} Pa at 3 s");
+        // The README: Molteni's form drains the floor pressure by 16% over 3 s (measured
+        // 0.842 and 0.840 of ρ0·g·d); asserted as a drain of more than 12%.
         assert!(
-            last < 0.95 * want,
-            "{method}: Molteni's form kept {last} Pa"
+            last < 0.88 * want,
+            "{method}: Molteni's form kept {last} Pa of {want}"
         );
     }
 }
@@ -359,8 +361,11 @@ fn the_split_density_update_is_second_order_in_time() {
             (1.6..=2.5).contains(&r),
             "{method}: end is not first order: {end:?}"
         );
+        // The README: at the coarsest step split's error is 8× (rcut) and 3.8× (knn)
+        // smaller than end's; asserted as at least 6× and 3×.
+        let gain = if method == "rcut" { 6.0 } else { 3.0 };
         assert!(
-            split[0] <= end[0] / 3.0,
+            split[0] * gain <= end[0],
             "{method}: split {split:?} against end {end:?}"
         );
     }

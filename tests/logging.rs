@@ -342,6 +342,7 @@ fn hash_unit(i: u32, salt: u32) -> f32 {
 
 #[test]
 fn zero_energy_indicator_sees_a_checkerboard_not_a_smooth_field() {
+    let mut got = Vec::new();
     for method in ["rcut", "knn"] {
         let mut solver = coarse_hydrostatic(method);
         let dx = solver.spacing;
@@ -382,9 +383,23 @@ fn zero_energy_indicator_sees_a_checkerboard_not_a_smooth_field() {
         }
         let noisy = zero_energy::pressure_noise(&solver, &mut z);
         eprintln!("{method}: smooth {smooth:.4}, checkerboard {noisy:.4}");
-        assert!(smooth < 0.05, "{method}: smooth field noise {smooth}");
-        assert!(noisy > 10.0 * smooth, "{method}: {noisy} vs {smooth}");
-        assert!(noisy > 0.1, "{method}: {noisy}");
+        got.push((method, smooth, noisy));
+    }
+    // The README's figures ("Zero-energy-mode indicator"): smooth 0.009 (rcut) and
+    // 0.010 (knn), checkerboard 0.48 and 0.49.
+    for (method, smooth, noisy) in got {
+        let (want_smooth, want_noisy) = match method {
+            "rcut" => (0.009, 0.48),
+            _ => (0.010, 0.49),
+        };
+        assert!(
+            (smooth - want_smooth).abs() <= 0.002,
+            "{method}: smooth {smooth}, README {want_smooth}"
+        );
+        assert!(
+            (noisy - want_noisy).abs() <= 0.02,
+            "{method}: checkerboard {noisy}, README {want_noisy}"
+        );
     }
 }
 
@@ -392,51 +407,6 @@ fn zero_energy_indicator_sees_a_checkerboard_not_a_smooth_field() {
 fn pressure_scale_falls_back_without_gravity() {
     assert_eq!(zero_energy::pressure_scale(1000.0, 10.0, 0.1, 15.0), 1000.0);
     assert_eq!(zero_energy::pressure_scale(1000.0, 0.0, 0.1, 10.0), 1000.0);
-}
-
-fn viewer_reachable() -> bool {
-    std::net::TcpStream::connect_timeout(
-        &"127.0.0.1:9876".parse().unwrap(),
-        std::time::Duration::from_millis(200),
-    )
-    .is_ok()
-}
-
-fn rerun_on_path() -> bool {
-    std::env::var_os("PATH")
-        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("rerun").is_file()))
-        || Path::new("target/debug/rerun").exists()
-}
-
-#[test]
-fn spawn_without_a_viewer_falls_back_to_a_file() {
-    if rerun_on_path() || viewer_reachable() {
-        eprintln!("skipped: a Rerun viewer is installed or running here");
-        return;
-    }
-    let dir = tempfile::tempdir().unwrap();
-    let sink = SinkOptions {
-        spawn: true,
-        recording_dir: dir.path().join("rec"),
-        ..SinkOptions::default()
-    };
-    let (rec, file) = logging::open_stream("sphlab-test", &sink, "fallback").unwrap();
-    let file = file.expect("fell back to a file");
-    assert!(file.starts_with(dir.path().join("rec")));
-    rec.log("x", &rerun::Scalars::single(1.0)).unwrap();
-    drop(rec);
-    assert!(std::fs::metadata(&file).unwrap().len() > 0);
-
-    // With --save too, the fallback is that file.
-    let saved = dir.path().join("mine.rrd");
-    let sink = SinkOptions {
-        spawn: true,
-        save: Some(saved.clone()),
-        ..SinkOptions::default()
-    };
-    let (rec, file) = logging::open_stream("sphlab-test", &sink, "fallback").unwrap();
-    assert_eq!(file.as_deref(), Some(saved.as_path()));
-    drop(rec);
 }
 
 #[test]

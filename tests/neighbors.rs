@@ -51,6 +51,8 @@ fn settings(
         rcut,
         cell_factor,
         exact,
+        smooth_cutoff: false,
+        walls_count: true,
     }
 }
 
@@ -81,10 +83,22 @@ fn check_knn_exact(points: &[Vec3A], n: usize, volume: f32, cell_factor: f32) {
         volume,
     );
     let (want, want_cut) = brute::knn(points, n);
-    assert_eq!(
-        got.nearest, want,
-        "knn (exact) lists differ from the true N nearest"
-    );
+    // The lists must be the true N nearest; where two points tie at the N-th distance
+    // either may be taken (a jittered lattice can produce exact f32 ties).
+    assert_eq!(got.nearest.len(), want.len());
+    for (i, (g, w)) in got.nearest.iter().zip(&want).enumerate() {
+        let d = |j: &u32| (points[i] - points[*j as usize]).length();
+        let tol = 1e-6 * want_cut[i].max(1e-6);
+        let differ: Vec<&u32> = g
+            .iter()
+            .filter(|j| !w.contains(j))
+            .chain(w.iter().filter(|j| !g.contains(j)))
+            .collect();
+        assert!(
+            g.len() == w.len() && differ.iter().all(|j| (d(j) - want_cut[i]).abs() <= tol),
+            "knn (exact) lists differ from the true N nearest at row {i}: {g:?} vs {w:?}"
+        );
+    }
     for (a, b) in got.cutoff.iter().zip(&want_cut) {
         assert!((a - b).abs() <= 1e-5 * b.max(1e-6), "cut-off {a} vs {b}");
     }
@@ -251,5 +265,101 @@ fn scalar_and_vector_filters_give_the_same_lists() {
         assert_eq!(a.nearest, b.nearest, "{s:?}");
         assert_eq!(a.cutoff, b.cutoff, "{s:?}");
         assert_eq!(a.report, b.report, "{s:?}");
+    }
+}
+
+/// The solver's lists, walls included, against an O(n²) search over the fluid and every wall
+/// particle after 30 steps of a coarse dam break (the fluid off its lattice and pressed on
+/// the walls): rcut on 27 cells and on smaller cells (more rings), and exact knn, where walls
+/// count towards N. The walls' lists must be the transpose of the fluid's wall partners.
+#[test]
+fn solver_lists_with_walls_equal_brute_force() {
+    use sphlab::solver::Solver;
+    for (method, cf, exact) in [
+        ("rcut", "1.0", false),
+        ("rcut", "0.5", false),
+        ("knn", "1.0", true),
+        ("knn", "1.26", true),
+    ] {
+        let s = sphlab::scenario::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/dam_break.toml"),
+            &[
+                "spacing=0.0095".to_string(),
+                format!("neighbors.method=\"{method}\""),
+                format!("neighbors.cell_factor={cf}"),
+                format!("neighbors.exact={exact}"),
+            ],
+        )
+        .unwrap();
+        let mut solver = Solver::from_scenario(&s);
+        for _ in 0..30 {
+            solver.step().unwrap();
+        }
+        let (p, sr) = (&solver.particles, &solver.search);
+        let n = p.n_active;
+        let walls = p.n_fluid..p.n_fluid + p.n_wall;
+        let (x, c, knn) = (&p.pos, &p.cutoff, method == "knn");
+        let mut wall_pairs = 0;
+        for i in 0..n {
+            let d2 = |j: usize| (x[i] - x[j]).length_squared();
+            let near = |j: usize| {
+                let r = if knn {
+                    c[i].max(c[j])
+                } else {
+                    sr.settings.rcut
+                };
+                d2(j) < r * r
+            };
+            let want_f: Vec<u32> = (0..n)
+                .filter(|&j| j != i && near(j))
+                .map(|j| j as u32)
+                .collect();
+            let want_w: Vec<u32> = walls
+                .clone()
+                .filter(|&w| near(w))
+                .map(|w| w as u32)
+                .collect();
+            let mut got_f = sr.interactions.row(i).to_vec();
+            let mut got_w = sr.walls.row(i).to_vec();
+            got_f.sort_unstable();
+            got_w.sort_unstable();
+            assert_eq!(got_f, want_f, "{method} {cf}: fluid partners of {i}");
+            assert_eq!(got_w, want_w, "{method} {cf}: wall partners of {i}");
+            wall_pairs += want_w.len();
+            if knn {
+                // The N − 1 nearest among fluid and walls; the cut-off is the farthest.
+                let m = sr.settings.neighbors - 1;
+                let mut d: Vec<(f32, u32)> = (0..n)
+                    .filter(|&j| j != i)
+                    .chain(walls.clone())
+                    .map(|j| (d2(j), j as u32))
+                    .collect();
+                d.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let rc = d[m - 1].0.sqrt();
+                assert!(
+                    (c[i] - rc).abs() <= 1e-5 * rc,
+                    "{method} {cf}: cut-off of {i}: {} vs {rc}",
+                    c[i]
+                );
+                if d[m - 1].0 < d[m].0 {
+                    // No tie at the N-th place (walls sit on a lattice).
+                    let mut want: Vec<u32> = d[..m].iter().map(|e| e.1).collect();
+                    let mut got = sr.directed.row(i).to_vec();
+                    want.sort_unstable();
+                    got.sort_unstable();
+                    assert_eq!(got, want, "{method} {cf}: N nearest of {i}, walls included");
+                }
+            }
+        }
+        assert!(
+            wall_pairs > 1000,
+            "{method}: only {wall_pairs} fluid–wall pairs"
+        );
+        for (k, &w) in sr.wall_rows.iter().enumerate() {
+            let want: Vec<u32> = (0..n as u32)
+                .filter(|&i| sr.walls.row(i as usize).contains(&w))
+                .collect();
+            assert_eq!(sr.wall_lists.row(k), &want[..], "{method} {cf}: wall {w}");
+        }
     }
 }

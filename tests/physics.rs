@@ -45,12 +45,11 @@ end = 1.0
 "#;
 
 fn momentum_drift(method: &str) -> (f64, f64) {
-    let s = scenario::load::from_str(
-        BLOB,
-        "blob.toml",
-        &[format!("neighbors.method=\"{method}\"")],
-    )
-    .unwrap();
+    momentum_drift_with(&[format!("neighbors.method=\"{method}\"")])
+}
+
+fn momentum_drift_with(sets: &[String]) -> (f64, f64) {
+    let s = scenario::load::from_str(BLOB, "blob.toml", sets).unwrap();
     let mut solver = Solver::from_scenario(&s);
     // A swirling, compressing velocity field so that every force term acts.
     for (k, v) in solver.particles.vel[..solver.particles.n_active]
@@ -81,6 +80,24 @@ fn free_blob_conserves_momentum_rcut() {
         drift < 1e-5 * scale,
         "momentum drift {drift:e} vs scale {scale:e}"
     );
+}
+
+/// Each switch of the zero-energy study keeps the pair forces equal and opposite.
+#[test]
+fn free_blob_conserves_momentum_with_each_zero_energy_switch() {
+    for extra in [
+        "neighbors.smooth_cutoff=true",
+        "sph.grad_h=true",
+        "neighbors.walls_count=false",
+        "sph.kernel=\"wendland\"",
+    ] {
+        let (drift, scale) =
+            momentum_drift_with(&["neighbors.method=\"knn\"".to_string(), extra.to_string()]);
+        assert!(
+            drift < 1e-5 * scale,
+            "{extra}: momentum drift {drift:e} vs scale {scale:e}"
+        );
+    }
 }
 
 #[test]
@@ -193,26 +210,31 @@ fn dam_break_coarse_knn() {
 
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
-    let s = load(
-        "scenarios/dam_break.toml",
-        &["spacing=0.0071438", "neighbors.method=\"knn\""],
-    );
-    let state = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut solver = Solver::from_scenario(&s);
-            run(&mut solver, End::Steps(60), 0.0);
-            (solver.particles.pos.clone(), solver.stats().kinetic_energy)
-        })
-    };
-    let a = state(1);
-    let b = state(2);
-    let c = state(2);
-    assert_eq!(a, b);
-    assert_eq!(b, c);
+    for method in ["rcut", "knn"] {
+        let s = load(
+            "scenarios/dam_break.toml",
+            &[
+                "spacing=0.0071438",
+                &format!("neighbors.method=\"{method}\""),
+            ],
+        );
+        let state = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut solver = Solver::from_scenario(&s);
+                run(&mut solver, End::Steps(60), 0.0);
+                let st = *solver.stats();
+                let p = &solver.particles;
+                (p.pos.clone(), p.vel.clone(), p.rho.clone(), st)
+            })
+        };
+        let (a, b, c) = (state(1), state(2), state(2));
+        assert!(a == b, "{method}: 1 thread vs 2");
+        assert!(b == c, "{method}: 2 threads, twice");
+    }
 }
 
 #[test]
@@ -255,8 +277,8 @@ fn skips_do_not_change_the_results() {
         let mut on = Solver::from_scenario(&s);
         let mut off = Solver::from_scenario(&s);
         off.skips = sphlab::solver::Skips::NONE;
-        for k in 0..40 {
-            if k == 20 {
+        for k in 0..150 {
+            if k == 75 {
                 // A new cell edge half-way re-bins the walls: the search must then use
                 // their new cell order (the skip keeps the walls' copy between binnings).
                 for sv in [&mut on, &mut off] {
@@ -276,6 +298,11 @@ fn skips_do_not_change_the_results() {
             on.particles.rho, off.particles.rho,
             "{method} {cell_factor}"
         );
+        assert_eq!(
+            on.particles.vel, off.particles.vel,
+            "{method} {cell_factor}"
+        );
+        assert_eq!(on.step, 150);
         assert_eq!(
             on.particles.cutoff, off.particles.cutoff,
             "{method} {cell_factor}"

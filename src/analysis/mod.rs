@@ -1,4 +1,5 @@
 //! Analyses of a solver state that feed logging, the GUI and benchmarks; they read the
 //! solver and never change it.
 
+pub mod spectrum;
 pub mod zero_energy;

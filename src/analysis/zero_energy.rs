@@ -82,6 +82,12 @@ pub fn smoothed_pressure(inp: &NoiseInput<'_>, i: usize) -> f32 {
     }
 }
 
+/// The signed residual `(p_i − p̃_i) / P` of active particle `i`: its sign flips with the
+/// mode, so a mode of frequency f shows at f in its spectrum (`z_i`, its magnitude, at 2f).
+pub fn residual(inp: &NoiseInput<'_>, i: usize) -> f32 {
+    (inp.pressure[i] - smoothed_pressure(inp, i)) / inp.scale
+}
+
 /// Fill `z` with `z_i = |p_i − p̃_i| / P` for the active fluid; returns the RMS of `z`
 /// (0 when there are no active particles).
 pub fn oscillation(inp: &NoiseInput<'_>, z: &mut Vec<f32>) -> f64 {

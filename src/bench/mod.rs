@@ -9,6 +9,7 @@ pub mod skip;
 pub mod still;
 pub mod stress;
 pub mod timing;
+pub mod zero_energy;
 
 use crate::neighbors::{Method, radius_for_count};
 use crate::scenario::Scenario;

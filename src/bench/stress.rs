@@ -153,7 +153,7 @@ pub fn judge_sanity(results: &mut [StressResult]) {
                 100.0 * r.max_density_dev,
                 100.0 * d0
             ));
-        } else if !(r.pressure_noise <= SANE_NOISE_LIMIT) {
+        } else if r.pressure_noise.is_nan() || r.pressure_noise > SANE_NOISE_LIMIT {
             r.insane = Some(format!(
                 "pressure noise {:.2} > {SANE_NOISE_LIMIT}",
                 r.pressure_noise

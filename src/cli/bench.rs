@@ -23,6 +23,99 @@ pub enum BenchCommand {
     /// Throughput against problem size and threads: particle-steps per second, phase
     /// shares, memory per particle.
     Scaling(ScalingArgs),
+    /// The zero-energy-mode study: pressure noise, spectra, cut-off field and cost per
+    /// scene and variant (method, the candidate causes' switches, their cures).
+    ZeroEnergy(ZeroEnergyArgs),
+}
+
+/// Arguments of `sphlab bench zero-energy`.
+#[derive(Args, Debug)]
+pub struct ZeroEnergyArgs {
+    /// Scenario files.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "scenarios/side_gap.toml,scenarios/dam_break.toml,scenarios/sloshing.toml"
+    )]
+    pub scenes: Vec<PathBuf>,
+    /// A variant, LABEL:KEY=VALUE,… with registry keys or their short names (repeatable;
+    /// default: rcut, knn, knn at 1.26, and knn with each switch: smooth_cutoff, grad_h,
+    /// walls_count=false, kernel=wendland, diffusion=none; rcut with diffusion=none).
+    #[arg(long = "variant", value_name = "LABEL:KEY=VALUE,...")]
+    pub variants: Vec<String>,
+    /// Overrides for every run.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Multiply each scene's spacing by this (2 = a quick, coarse look).
+    #[arg(long, default_value_t = 1.0)]
+    pub coarsen: f32,
+    /// Simulated time of each run (s; default: each scene's own end).
+    #[arg(long)]
+    pub end: Option<f64>,
+    /// Particles followed for the spectra.
+    #[arg(long, default_value_t = 32)]
+    pub tracked: usize,
+    /// Also write a recording per run (the study's viewer layout) into the output folder.
+    #[arg(long)]
+    pub record: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Output folder.
+    #[arg(long, default_value = "out/bench-zero-energy")]
+    pub out: PathBuf,
+}
+
+/// `sphlab bench zero-energy`.
+fn zero_energy(a: ZeroEnergyArgs) -> i32 {
+    use crate::bench::zero_energy::{StudyPlan, Variant, default_variants};
+    let variants = if a.variants.is_empty() {
+        default_variants()
+    } else {
+        match a.variants.iter().map(|v| Variant::parse(v)).collect() {
+            Ok(v) => v,
+            Err(e) => return bad_input(format!("--variant: {e}")),
+        }
+    };
+    if !(a.coarsen.is_finite() && a.coarsen > 0.0) {
+        return bad_input("--coarsen must be a number > 0");
+    }
+    if a.end.is_some_and(|e| !(e.is_finite() && e > 0.0)) {
+        return bad_input("--end must be > 0 s");
+    }
+    if a.tracked == 0 {
+        return bad_input("--tracked must be at least 1");
+    }
+    for s in &a.scenes {
+        if let Err(e) = crate::scenario::load(s, &a.set) {
+            return bad_input(e);
+        }
+    }
+    let plan = StudyPlan {
+        scenes: a.scenes.clone(),
+        sets: a.set.clone(),
+        coarsen: a.coarsen,
+        variants,
+        end: a.end,
+        tracked: a.tracked,
+        record: a.record,
+    };
+    let pool = match thread_pool(a.threads) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let threads = pool.current_num_threads();
+    match pool.install(|| crate::bench::zero_energy::run(&plan, threads, &a.out)) {
+        Ok(md) => {
+            println!("{md}");
+            eprintln!("written to {}", a.out.display());
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
 }
 
 /// Arguments of `sphlab bench scaling`.
@@ -335,6 +428,7 @@ pub fn bench(cmd: BenchCommand) -> i32 {
         }
         BenchCommand::Skip(a) => skip(a),
         BenchCommand::Still(a) => still(a),
+        BenchCommand::ZeroEnergy(a) => zero_energy(a),
         BenchCommand::Scaling(a) => scaling(a),
         BenchCommand::Accuracy(a) if a.replot => match bench::accuracy::replot(&a.out) {
             Ok(()) => {

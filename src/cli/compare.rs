@@ -75,10 +75,10 @@ pub fn lane_settings(spec: &str, flag: &str) -> Result<(Option<String>, Vec<Stri
                 name = Some(v.to_string());
                 continue;
             }
-            // A registry alias (`c`, `cfl`, `diffusion`, …) or any scenario key.
-            other => crate::params::find(other).map_or(other, |p| p.key),
+            _ => k,
         };
-        sets.push(format!("{key}={v}"));
+        // A registry alias (`c`, `cfl`, `diffusion`, …) or any scenario key.
+        sets.push(crate::params::resolve_alias(&format!("{key}={v}")));
     }
     Ok((name, sets))
 }
@@ -123,12 +123,8 @@ pub fn compare(args: CompareArgs) -> i32 {
     if name_b == name_a {
         name_b = format!("{name_b}_b");
     }
-    let (end, pool) = match args.control.prepare(&sa) {
+    let (end, pool, log_opts) = match args.control.prepare_with_log(&sa, &args.log) {
         Ok(x) => x,
-        Err(e) => return bad_input(e),
-    };
-    let log_opts = match args.log.check() {
-        Ok(o) => o,
         Err(e) => return bad_input(e),
     };
     let threads = pool.current_num_threads();

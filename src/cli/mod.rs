@@ -210,6 +210,24 @@ pub struct ControlArgs {
 }
 
 impl ControlArgs {
+    /// [`ControlArgs::prepare`] and the logging flags checked, as `run` and `compare` need
+    /// them before any work.
+    pub fn prepare_with_log(
+        &self,
+        s: &crate::scenario::Scenario,
+        log: &LogArgs,
+    ) -> Result<
+        (
+            crate::driver::End,
+            rayon::ThreadPool,
+            crate::logging::LogOptions,
+        ),
+        String,
+    > {
+        let (end, pool) = self.prepare(s)?;
+        Ok((end, pool, log.check()?))
+    }
+
     /// Check the flags against the scenario before any work: the end condition, the
     /// summary path, the thread pool.
     pub fn prepare(

@@ -164,12 +164,8 @@ pub fn run(args: RunArgs) -> i32 {
     if let Err(e) = check_memory(&scenario) {
         return bad_input(format!("{}: {e}", args.solver.scenario.display()));
     }
-    let (end, pool) = match args.control.prepare(&scenario) {
+    let (end, pool, log_opts) = match args.control.prepare_with_log(&scenario, &args.log) {
         Ok(x) => x,
-        Err(e) => return bad_input(e),
-    };
-    let log_opts = match args.log.check() {
-        Ok(o) => o,
         Err(e) => return bad_input(e),
     };
     let threads = pool.current_num_threads();

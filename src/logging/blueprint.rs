@@ -8,8 +8,8 @@
 
 use rerun::RecordingStream;
 use rerun::blueprint::{
-    Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, Tabs, TextLogView,
-    TimePanel, TimeSeriesView, Vertical,
+    BarChartView, Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, Tabs,
+    TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 
 fn fluid_view(run: &str) -> Spatial3DView {
@@ -79,6 +79,34 @@ pub fn blueprint_single(run: &str) -> Blueprint {
     let events = TextLogView::new("events").with_origin(format!("/{run}/events"));
     Blueprint::new(
         Vertical::new([top.into(), plots.into(), events.into()]).with_row_shares([3.0, 2.0, 0.7]),
+    )
+}
+
+/// The zero-energy-mode study's layout of one run: the per-particle indicator `z_i` beside
+/// the density and the cut-off colourings, then the pressure noise over time, the spectrum
+/// of the pressure residual `p_i − p̃_i` of tracked particles at the end (`<run>/spectrum/residual`, a bar chart over frequency) and the probes.
+pub fn blueprint_zero_energy(run: &str) -> Blueprint {
+    let top = Horizontal::new([
+        fluid_view(run).into(),
+        cutoff_view(run).into(),
+        noise_view(run).into(),
+    ]);
+    let plots = Horizontal::new([
+        series("pressure noise", &[run], &["pressure_noise"]).into(),
+        BarChartView::new("spectrum of the pressure residual (Hz)")
+            .with_origin(format!("/{run}/spectrum"))
+            .into(),
+        Tabs::new([
+            series("probes", &[run], &["probes"]).into(),
+            series("cut-off radius", &[run], &["cutoff"]).into(),
+            series("neighbours", &[run], &["neighbors"]).into(),
+            series("energy", &[run], &["energy"]).into(),
+        ])
+        .into(),
+    ]);
+    let events = TextLogView::new("events").with_origin(format!("/{run}/events"));
+    Blueprint::new(
+        Vertical::new([top.into(), plots.into(), events.into()]).with_row_shares([3.0, 2.0, 0.6]),
     )
 }
 

@@ -25,7 +25,7 @@ pub mod blueprint;
 pub mod colormap;
 pub mod sinks;
 
-pub use blueprint::{blueprint_compare, blueprint_single, send_blueprint};
+pub use blueprint::{blueprint_compare, blueprint_single, blueprint_zero_energy, send_blueprint};
 pub use sinks::{SinkOptions, check_save_path, default_recording_path, open_stream};
 
 use crate::analysis::zero_energy;
@@ -170,6 +170,17 @@ impl RerunLogger {
 
     fn scalar(&mut self, leaf: &str, v: f64) {
         let r = self.rec.log(self.path(leaf), &Scalars::single(v));
+        self.check(r);
+    }
+
+    /// Log a spectrum (power over frequency, Hz) as a bar chart at `<run>/<leaf>`, at the
+    /// solver's current time.
+    pub fn log_spectrum(&mut self, solver: &Solver, leaf: &str, freq: &[f64], power: &[f64]) {
+        self.set_time(solver);
+        let f: Vec<f32> = freq.iter().map(|&x| x as f32).collect();
+        let p: Vec<f32> = power.iter().map(|&x| x as f32).collect();
+        let chart = rerun::BarChart::new(p.as_slice()).with_abscissa(f.as_slice());
+        let r = self.rec.log(self.path(leaf), &chart);
         self.check(r);
     }
 

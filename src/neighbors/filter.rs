@@ -291,6 +291,17 @@ mod avx512 {
         )
     }
 
+    /// The three coordinates of `x`, each in all 16 lanes.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn splat3(x: Vec3A) -> (__m512, __m512, __m512) {
+        (
+            _mm512_set1_ps(x.x),
+            _mm512_set1_ps(x.y),
+            _mm512_set1_ps(x.z),
+        )
+    }
+
     /// Append every `j` in `start..end`, except `skip`, whose squared distance is below `r`
     /// (already squared: the rcut test) or, with `EITHER`, below `max(r, cutoff[j])²` (the
     /// knn union test).
@@ -311,11 +322,7 @@ mod avx512 {
         let (start, end) = (range.start, range.end);
         out.reserve(end - start);
         let base = out.len();
-        let (vx, vy, vz) = (
-            _mm512_set1_ps(x.x),
-            _mm512_set1_ps(x.y),
-            _mm512_set1_ps(x.z),
-        );
+        let (vx, vy, vz) = splat3(x);
         let vr = _mm512_set1_ps(r);
         let mut n = 0;
         let mut j = start;
@@ -363,11 +370,7 @@ mod avx512 {
         // Each step stores 16 whole pairs (the passing ones first), so keep 16 spare slots.
         out.reserve(end - start + 16);
         let base = out.len();
-        let (vx, vy, vz) = (
-            _mm512_set1_ps(x.x),
-            _mm512_set1_ps(x.y),
-            _mm512_set1_ps(x.z),
-        );
+        let (vx, vy, vz) = splat3(x);
         let vr2 = _mm512_set1_ps(r2);
         // Interleave d² (table a) and j (table b) into (d², j) pairs: lanes 0..8 and 8..16.
         let lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);

@@ -47,6 +47,41 @@ pub struct Scratch {
     candidates: Vec<Vec<Candidate>>,
     reports: Vec<KnnReport>,
     cell_max: Vec<f32>,
+    smoothed: Vec<f32>,
+}
+
+/// Replace each dynamic row's cut-off by the weighted mean of its own and its N−1 nearest
+/// neighbours' cut-offs, weights `(1 − r²/c_i²)²` (1 for itself): a cut-off that no
+/// longer follows one neighbour (the N-th) but the neighbourhood. One pass, from the
+/// unsmoothed values, so the result does not depend on the row order.
+pub(crate) fn smooth_cutoffs(
+    pos: &[Vec3A],
+    directed: &DirectedLists,
+    cutoff: &mut [f32],
+    rows: usize,
+    scratch: &mut Scratch,
+) {
+    let out = &mut scratch.smoothed;
+    out.clear();
+    out.resize(rows, 0.0);
+    let c: &[f32] = cutoff;
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(1024)
+        .for_each(|(i, o)| {
+            let (x, ci) = (pos[i], c[i]);
+            let inv = 1.0 / (ci * ci);
+            let (mut num, mut den) = (ci, 1.0_f32);
+            for &j in directed.row(i) {
+                let j = j as usize;
+                let q = 1.0 - (x - pos[j]).length_squared() * inv;
+                let w = q.max(0.0) * q.max(0.0);
+                num += w * c[j];
+                den += w;
+            }
+            *o = num / den;
+        });
+    cutoff[..rows].copy_from_slice(out);
 }
 
 /// Select, for every dynamic row, its N nearest points (itself included, so N−1 others)
@@ -63,13 +98,8 @@ pub(crate) fn select_nearest(
     cutoff: &mut [f32],
     scratch: &mut Scratch,
 ) -> KnnReport {
-    let Search {
-        grid,
-        pos,
-        layout,
-        skip_far_cells,
-        ..
-    } = *q;
+    let (grid, pos) = (q.grid, q.pos);
+    let (layout, skip_far_cells) = (q.layout, q.skip_far_cells);
     let rows = layout.n_dynamic;
     let m = n.saturating_sub(1); // others wanted
     let sa = m.max(1);
@@ -107,7 +137,11 @@ pub(crate) fn select_nearest(
                 // try costs a second gather (cells of rN, the free surface).
                 let g = grid.guaranteed_radius(x, c, 1);
                 cand.clear();
-                if skip_far_cells && g.is_finite() && m > 0 && likely_within(grid, c, g, m) {
+                if skip_far_cells
+                    && g.is_finite()
+                    && m > 0
+                    && likely_within(grid, c, g, m, q.walls_count)
+                {
                     let g2 = g * g;
                     grid.for_each_run_within(x, c, 1, g, |a, b| gather(q, (a, b), x, i, g2, cand));
                     if cand.len() < m {
@@ -170,10 +204,13 @@ pub(crate) fn select_nearest(
 /// Whether the block of 27 cells around `c`, at its mean density, holds 1.25·m points
 /// within `g` of a point of `c`.
 #[inline]
-fn likely_within(grid: &CellGrid, c: [usize; 3], g: f32, m: usize) -> bool {
+fn likely_within(grid: &CellGrid, c: [usize; 3], g: f32, m: usize, walls: bool) -> bool {
     let mut n = 0;
     grid.for_each_run(c, 1, |a, b| {
-        n += grid.dyn_range(a, b).len() + grid.static_range(a, b).len();
+        n += grid.dyn_range(a, b).len();
+        if walls {
+            n += grid.static_range(a, b).len();
+        }
     });
     let dims = grid.dims();
     let cells: usize = (0..3)
@@ -196,9 +233,11 @@ fn gather(
 ) {
     let off = q.layout.static_offset;
     q.filter.nearer(q.grid.dyn_range(a, b), x, r2, skip, cand);
-    let r = q.grid.static_range(a, b);
-    q.filter
-        .nearer(off + r.start..off + r.end, x, r2, usize::MAX, cand);
+    if q.walls_count {
+        let r = q.grid.static_range(a, b);
+        q.filter
+            .nearer(off + r.start..off + r.end, x, r2, usize::MAX, cand);
+    }
 }
 
 /// Partition `cand` so that its first `m` entries are the `m` nearest; return the squared
@@ -229,13 +268,8 @@ pub(crate) fn union_lists(
     fluid: &mut NeighborLists,
     walls: &mut NeighborLists,
 ) {
-    let Search {
-        grid,
-        pos,
-        filter,
-        layout,
-        skip_far_cells,
-    } = *q;
+    let (grid, pos, filter) = (q.grid, q.pos, q.filter);
+    let (layout, skip_far_cells) = (q.layout, q.skip_far_cells);
     let static_cut = if layout.n_static > 0 {
         cutoff[layout.static_offset]
     } else {

@@ -35,6 +35,27 @@ pub(crate) struct Search<'a> {
     pub(crate) filter: &'a filter::Filter,
     pub(crate) layout: Layout,
     pub(crate) skip_far_cells: bool,
+    /// knn selection: static points are candidates for the N nearest.
+    pub(crate) walls_count: bool,
+}
+
+impl<'a> Search<'a> {
+    fn new(
+        grid: &'a CellGrid,
+        filter: &'a filter::Filter,
+        pos: &'a [Vec3A],
+        layout: Layout,
+        skip_far_cells: bool,
+    ) -> Search<'a> {
+        Search {
+            grid,
+            pos,
+            filter,
+            layout,
+            skip_far_cells,
+            walls_count: true,
+        }
+    }
 }
 
 /// Which neighbour-search method is used.
@@ -79,6 +100,12 @@ pub struct NeighborSettings {
     pub cell_factor: f32,
     /// knn only: widen the search where needed so lists equal the true N nearest.
     pub exact: bool,
+    /// knn only: replace each cut-off radius by a weighted average of its own and its N
+    /// nearest neighbours' (one pass), so that it no longer follows a single neighbour.
+    pub smooth_cutoff: bool,
+    /// knn only: wall particles are candidates for the N nearest (the paper); `false`
+    /// selects the N nearest fluid particles and takes walls only as partners.
+    pub walls_count: bool,
 }
 
 /// The radius of a sphere holding `n` particle volumes: `4/3·π·r³ = N·V` (paper eq. 2).
@@ -224,30 +251,21 @@ impl NeighborSearch {
                 let rings = self.rcut_rings();
                 cutoff[..n_dyn].iter_mut().for_each(|c| *c = rcut);
                 self.report = KnnReport::default();
-                let q = Search {
-                    grid: &self.grid,
-                    pos,
-                    filter: &self.filter,
-                    layout,
-                    skip_far_cells: self.skip_far_cells,
-                };
+                let q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
                 rcut::fixed_radius(&q, rcut, rings, &mut self.interactions, &mut self.walls);
             }
             Method::Knn => {
                 self.select_nearest(pos, layout, cutoff);
+                if self.settings.smooth_cutoff {
+                    self.smooth_cutoffs(pos, layout, cutoff);
+                }
                 let static_cut = if layout.n_static > 0 {
                     cutoff[layout.static_offset]
                 } else {
                     0.0
                 };
                 let rings = self.union_rings(static_cut);
-                let q = Search {
-                    grid: &self.grid,
-                    pos,
-                    filter: &self.filter,
-                    layout,
-                    skip_far_cells: self.skip_far_cells,
-                };
+                let q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
                 knn::union_lists(
                     &q,
                     cutoff,
@@ -271,13 +289,8 @@ impl NeighborSearch {
 
     /// [`Self::find_nearest`] on the positions already in the filter.
     fn select_nearest(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) -> KnnReport {
-        let q = Search {
-            grid: &self.grid,
-            pos,
-            filter: &self.filter,
-            layout,
-            skip_far_cells: self.skip_far_cells,
-        };
+        let mut q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
+        q.walls_count = self.settings.walls_count;
         self.report = knn::select_nearest(
             &q,
             self.settings.neighbors,
@@ -287,6 +300,17 @@ impl NeighborSearch {
             &mut self.knn_scratch,
         );
         self.report
+    }
+
+    /// knn: the cut-off field smoothed over the N nearest ([`knn::smooth_cutoffs`]).
+    fn smooth_cutoffs(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) {
+        knn::smooth_cutoffs(
+            pos,
+            &self.directed,
+            cutoff,
+            layout.n_dynamic,
+            &mut self.knn_scratch,
+        );
     }
 
     /// Build the walls' lists as the transpose of the dynamic points' wall partners (the

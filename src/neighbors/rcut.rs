@@ -16,14 +16,9 @@ pub(crate) fn fixed_radius(
     fluid: &mut NeighborLists,
     walls: &mut NeighborLists,
 ) {
-    let Search {
-        grid,
-        pos,
-        filter,
-        layout,
-        skip_far_cells,
-    } = *q;
+    let (grid, pos, filter) = (q.grid, q.pos, q.filter);
     let r2 = rcut * rcut;
+    let (layout, skip_far_cells) = (q.layout, q.skip_far_cells);
     let off = layout.static_offset;
     build_pair(fluid, walls, layout.n_dynamic, |i, out, out_w| {
         let x = pos[i];

@@ -219,6 +219,10 @@ pub struct Neighbors {
     pub cell_factor: f32,
     /// knn: widen the search so lists equal the true N nearest.
     pub exact: bool,
+    /// knn: smooth the cut-off field over the N nearest.
+    pub smooth_cutoff: bool,
+    /// knn: walls count towards N.
+    pub walls_count: bool,
 }
 
 impl Default for Neighbors {
@@ -229,6 +233,8 @@ impl Default for Neighbors {
             rcut: None,
             cell_factor: params::CELL_FACTOR.default_real() as f32,
             exact: params::EXACT.default_flag(),
+            smooth_cutoff: params::SMOOTH_CUTOFF.default_flag(),
+            walls_count: params::WALLS_COUNT.default_flag(),
         }
     }
 }
@@ -245,6 +251,8 @@ pub struct Sph {
     pub density_diffusion: DensityDiffusion,
     /// δ of the density diffusion.
     pub delta: f32,
+    /// knn: the grad-h terms of a cut-off set by the N-th neighbour.
+    pub grad_h: bool,
 }
 
 impl Default for Sph {
@@ -254,6 +262,7 @@ impl Default for Sph {
             density: params::DENSITY.default_choice(),
             density_diffusion: params::DENSITY_DIFFUSION.default_choice(),
             delta: params::DELTA.default_real() as f32,
+            grad_h: params::GRAD_H.default_flag(),
         }
     }
 }
@@ -382,6 +391,8 @@ impl Scenario {
             rcut: self.resolved_rcut(),
             cell_factor: self.neighbors.cell_factor,
             exact: self.neighbors.exact,
+            smooth_cutoff: self.neighbors.smooth_cutoff,
+            walls_count: self.neighbors.walls_count,
         }
     }
 
@@ -409,6 +420,7 @@ impl Scenario {
             density_update: self.time.density_update,
             diffusion: self.sph.density_diffusion,
             delta: self.sph.delta,
+            grad_h: self.sph.grad_h,
             slip: self.tank.slip,
             cfl: self.time.cfl,
             fixed_dt: self.time.dt,

@@ -22,7 +22,7 @@ use crate::par;
 use crate::scenario::Scenario;
 use crate::scenario::build::{self, Scene};
 use crate::sph::timestep::{self, StepBounds};
-use crate::sph::{DensityMode, DensityUpdate, Slip, SphParams, boundary, forces};
+use crate::sph::{DensityMode, DensityUpdate, Slip, SphParams, boundary, forces, grad_h};
 use crate::with_pair_kernel;
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -58,6 +58,7 @@ struct Scratch {
     /// `cache` holds the kernel gradients of the current lists, positions, cut-offs and kernel.
     cache_valid: bool,
     packed: forces::Packed,
+    grad_h: grad_h::GradH,
 }
 
 /// A weakly compressible SPH solver with a switchable neighbour search.
@@ -416,8 +417,8 @@ impl Solver {
     /// the packed positions of the last force pass (still those of x^n: nothing has moved or
     /// been reordered since), its kernel gradients reused when they are still valid.
     fn density_half_step(&mut self, dt: f32) {
+        let gradh = self.grad_h_on();
         let p = &mut self.particles;
-        let n = p.n_active;
         let params = &self.params;
         let search = &self.search;
         let lists = forces::Partners {
@@ -428,27 +429,17 @@ impl Solver {
         let s = &mut self.scratch;
         let cached = s.cache_valid;
         with_pair_kernel!(params.kernel, uniform, |k| {
-            forces::continuity_rate(
-                k,
-                params,
-                forces::Continuity {
-                    xr: &s.packed.xr,
-                    vel: &p.vel,
-                    cutoff: &p.cutoff,
-                    lists,
-                },
-                &mut s.cache,
-                &mut s.grad,
-                &mut p.drho[..n],
-                cached,
-            )
+            advance_continuity(k, params, p, lists, s, 0.5 * dt, cached)
         });
-        let half = 0.5 * dt;
-        p.rho[..n]
-            .par_iter_mut()
-            .zip(p.drho[..n].par_iter())
-            .with_min_len(4096)
-            .for_each(|(r, d)| *r += *d * half);
+        if gradh {
+            grad_h_density(params, p, search, &mut s.grad_h, 0.5 * dt);
+        }
+    }
+
+    /// Whether the grad-h terms apply: asked for, and the cut-off follows the N-th
+    /// neighbour (knn).
+    fn grad_h_on(&self) -> bool {
+        self.params.grad_h && self.search.settings.method == Method::Knn
     }
 
     /// moving (first half): kick velocities by dt/2 (unless `kick` is false: the split
@@ -574,6 +565,7 @@ impl Solver {
     fn force_density(&mut self, dt: f32) {
         // The split update did the first half before the drift.
         let rho_step = if self.split_density() { 0.5 * dt } else { dt };
+        let gradh = self.grad_h_on();
         let p = &mut self.particles;
         let n = p.n_active;
         let params = &self.params;
@@ -612,26 +604,11 @@ impl Solver {
                     &mut p.rho[..n],
                 ),
                 DensityMode::Continuity => {
-                    forces::continuity_rate(
-                        k,
-                        params,
-                        forces::Continuity {
-                            xr: &s.packed.xr,
-                            vel: &p.vel,
-                            cutoff: &p.cutoff,
-                            lists,
-                        },
-                        &mut s.cache,
-                        &mut s.grad,
-                        &mut p.drho[..n],
-                        false,
-                    );
-                    p.rho[..n]
-                        .par_iter_mut()
-                        .zip(p.drho[..n].par_iter())
-                        .with_min_len(4096)
-                        .for_each(|(r, d)| *r += *d * rho_step);
+                    advance_continuity(k, params, p, lists, s, rho_step, false)
                 }
+            }
+            if gradh {
+                grad_h_density(params, p, search, &mut s.grad_h, rho_step);
             }
             // Positions are packed already: only the new densities go in.
             s.packed.xr[..n]
@@ -699,6 +676,22 @@ impl Solver {
                 &mut s.bounds,
             )
         });
+        if gradh {
+            let fields = forces::Fields {
+                pos: &p.pos,
+                vel: &p.vel,
+                rho: &p.rho,
+                pressure: &p.pressure,
+                cutoff: &p.cutoff,
+            };
+            grad_h::with_kernel!(params.kernel, |k| s.grad_h.add_forces(
+                k,
+                params.mass,
+                &fields,
+                lists,
+                &mut p.acc[..n]
+            ));
+        }
         self.bounds = bounds;
         s.cache_valid = true;
     }
@@ -724,10 +717,7 @@ impl Solver {
             full,
             &self.particles,
             &self.search,
-            self.params.mass,
-            self.params.rho0,
-            self.params.stiffness(),
-            self.params.gravity,
+            &self.params,
             &mut self.scratch.stats,
         );
         st.step = self.step;
@@ -842,6 +832,77 @@ impl Solver {
 }
 
 /// Reorder `data` so that slot `k` receives `data[perm[k]]`.
+/// The grad-h terms' geometry and density rate; with continuity density, `ρ += step·rate`
+/// (summation density already follows the cut-offs).
+fn grad_h_density(
+    params: &SphParams,
+    p: &mut Particles,
+    search: &NeighborSearch,
+    g: &mut grad_h::GradH,
+    step: f32,
+) {
+    let n = p.n_active;
+    let fields = forces::Fields {
+        pos: &p.pos,
+        vel: &p.vel,
+        rho: &p.rho,
+        pressure: &p.pressure,
+        cutoff: &p.cutoff,
+    };
+    let lists = forces::Partners {
+        fluid: &search.interactions,
+        walls: &search.walls,
+    };
+    grad_h::with_kernel!(params.kernel, |k| g.density_rate(
+        k,
+        params.mass,
+        &fields,
+        lists,
+        &search.directed,
+        n
+    ));
+    if params.density == DensityMode::Continuity {
+        p.rho[..n]
+            .par_iter_mut()
+            .zip(g.drho[..n].par_iter())
+            .with_min_len(4096)
+            .for_each(|(r, d)| *r += *d * step);
+    }
+}
+
+/// The continuity equation's rate into `drho` and `ρ += step·dρ/dt` over the lists and the
+/// packed positions (`cached`: the kernel gradients of the last pass are reused).
+fn advance_continuity<P: forces::PairKernel>(
+    k: P,
+    params: &SphParams,
+    p: &mut Particles,
+    lists: forces::Partners<'_>,
+    s: &mut Scratch,
+    step: f32,
+    cached: bool,
+) {
+    let n = p.n_active;
+    forces::continuity_rate(
+        k,
+        params,
+        forces::Continuity {
+            xr: &s.packed.xr,
+            vel: &p.vel,
+            cutoff: &p.cutoff,
+            lists,
+        },
+        &mut s.cache,
+        &mut s.grad,
+        &mut p.drho[..n],
+        cached,
+    );
+    p.rho[..n]
+        .par_iter_mut()
+        .zip(p.drho[..n].par_iter())
+        .with_min_len(4096)
+        .for_each(|(r, d)| *r += *d * step);
+}
+
 fn permute<T: Copy + Send + Sync>(data: &mut [T], perm: &[u32], scratch: &mut Vec<T>) {
     debug_assert_eq!(data.len(), perm.len());
     scratch.clear();

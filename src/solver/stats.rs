@@ -4,7 +4,6 @@
 use super::state::Particles;
 use crate::neighbors::lists::CHUNK_ROWS;
 use crate::neighbors::{KnnReport, Method, NeighborSearch};
-use glam::Vec3A;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -130,12 +129,11 @@ pub fn compute(
     full: bool,
     p: &Particles,
     search: &NeighborSearch,
-    mass: f32,
-    rho0: f32,
-    stiffness: f32,
-    gravity: Vec3A,
+    params: &crate::sph::SphParams,
     partials: &mut Vec<Partial>,
 ) -> (StepStats, Worst) {
+    let (mass, rho0, stiffness, gravity) =
+        (params.mass, params.rho0, params.stiffness(), params.gravity);
     let n = p.n_active;
     let n_chunks = n.div_ceil(CHUNK_ROWS);
     partials.clear();

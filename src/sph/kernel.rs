@@ -9,15 +9,27 @@ use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 
 /// A radially symmetric 3-D smoothing kernel with compact support.
+/// A kernel gives its value and radial derivative together; the rest is derived.
 pub trait Kernel: Copy + Send + Sync {
+    /// `W(r, support)` and its radial derivative `dW/dr` (≤ 0; the gradient is
+    /// `dW/dr · r_ij / r`), at once.
+    fn w_and_dw(&self, r: f32, support: f32) -> (f32, f32);
     /// Kernel value `W(r, support)`.
-    fn w(&self, r: f32, support: f32) -> f32;
-    /// Radial derivative `dW/dr (r, support)` (≤ 0); the gradient is `dW/dr · r_ij / r`.
-    fn dw_dr(&self, r: f32, support: f32) -> f32;
-    /// Both at once; cheaper than two calls.
     #[inline]
-    fn w_and_dw(&self, r: f32, support: f32) -> (f32, f32) {
-        (self.w(r, support), self.dw_dr(r, support))
+    fn w(&self, r: f32, support: f32) -> f32 {
+        self.w_and_dw(r, support).0
+    }
+    /// Radial derivative `dW/dr (r, support)`.
+    #[inline]
+    fn dw_dr(&self, r: f32, support: f32) -> f32 {
+        self.w_and_dw(r, support).1
+    }
+    /// Derivative with respect to the support radius: a 3-D kernel is
+    /// `W = c⁻³ f(r/c)`, so `∂W/∂c = −(3W + r·dW/dr)/c`.
+    #[inline]
+    fn dw_dsupport(&self, r: f32, support: f32) -> f32 {
+        let (w, dw) = self.w_and_dw(r, support);
+        -(3.0 * w + r * dw) / support
     }
 }
 
@@ -26,14 +38,6 @@ pub trait Kernel: Copy + Send + Sync {
 pub struct CubicSpline;
 
 impl Kernel for CubicSpline {
-    #[inline]
-    fn w(&self, r: f32, support: f32) -> f32 {
-        self.w_and_dw(r, support).0
-    }
-    #[inline]
-    fn dw_dr(&self, r: f32, support: f32) -> f32 {
-        self.w_and_dw(r, support).1
-    }
     #[inline]
     fn w_and_dw(&self, r: f32, support: f32) -> (f32, f32) {
         let h = 0.5 * support;
@@ -60,14 +64,6 @@ impl Kernel for CubicSpline {
 pub struct WendlandC2;
 
 impl Kernel for WendlandC2 {
-    #[inline]
-    fn w(&self, r: f32, support: f32) -> f32 {
-        self.w_and_dw(r, support).0
-    }
-    #[inline]
-    fn dw_dr(&self, r: f32, support: f32) -> f32 {
-        self.w_and_dw(r, support).1
-    }
     #[inline]
     fn w_and_dw(&self, r: f32, support: f32) -> (f32, f32) {
         let inv_r = 1.0 / support;

@@ -6,6 +6,7 @@ pub(crate) mod boundary;
 pub mod diffusion;
 pub(crate) mod eos;
 pub(crate) mod forces;
+pub(crate) mod grad_h;
 pub mod kernel;
 pub(crate) mod timestep;
 
@@ -116,6 +117,8 @@ pub struct SphParams {
     pub diffusion: DensityDiffusion,
     /// δ of the density diffusion.
     pub delta: f32,
+    /// knn: the grad-h terms of a cut-off set by the N-th neighbour ([`grad_h`]).
+    pub grad_h: bool,
     /// What the viscous terms see at a wall.
     pub slip: Slip,
     /// CFL number of the adaptive step.

@@ -40,6 +40,10 @@ pub struct LaneEdit {
     pub custom: bool,
     /// knn exact lists.
     pub exact: bool,
+    /// knn: the cut-off field smoothed over the N nearest.
+    pub smooth_cutoff: bool,
+    /// knn: walls count towards N.
+    pub walls_count: bool,
 }
 
 impl LaneEdit {
@@ -52,6 +56,8 @@ impl LaneEdit {
             cell_factor: s.cell_factor,
             custom: !CELL_FACTOR_PRESETS.contains(&s.cell_factor),
             exact: s.exact,
+            smooth_cutoff: s.smooth_cutoff,
+            walls_count: s.walls_count,
         }
     }
 
@@ -63,6 +69,8 @@ impl LaneEdit {
             rcut: self.rcut,
             cell_factor: self.cell_factor,
             exact: self.exact,
+            smooth_cutoff: self.smooth_cutoff,
+            walls_count: self.walls_count,
         }
     }
 }
@@ -437,6 +445,24 @@ fn lane_ui(ui: &mut Ui, state: &mut PanelState, k: usize) {
         if ui.checkbox(&mut ex, "exact N nearest").changed() {
             lane.exact = ex;
             state.push(Command::set(Some(k), &params::EXACT, ex));
+        }
+        let mut sm = lane.smooth_cutoff;
+        if ui
+            .checkbox(&mut sm, params::SMOOTH_CUTOFF.label)
+            .on_hover_text(params::SMOOTH_CUTOFF.description)
+            .changed()
+        {
+            lane.smooth_cutoff = sm;
+            state.push(Command::set(Some(k), &params::SMOOTH_CUTOFF, sm));
+        }
+        let mut wc = lane.walls_count;
+        if ui
+            .checkbox(&mut wc, params::WALLS_COUNT.label)
+            .on_hover_text(params::WALLS_COUNT.description)
+            .changed()
+        {
+            lane.walls_count = wc;
+            state.push(Command::set(Some(k), &params::WALLS_COUNT, wc));
         }
     }
     state.lanes[k] = lane;

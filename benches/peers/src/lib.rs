@@ -147,6 +147,8 @@ impl SphlabRcut {
             rcut,
             cell_factor,
             exact: false,
+            smooth_cutoff: false,
+            walls_count: true,
         };
         SphlabRcut {
             search: CloudSearch::new(settings, particle_volume),
@@ -171,6 +173,8 @@ fn knn_settings_cf(n: usize, cell_factor: f32) -> NeighborSettings {
         rcut: 0.0,
         cell_factor,
         exact: true,
+        smooth_cutoff: false,
+        walls_count: true,
     }
 }
 

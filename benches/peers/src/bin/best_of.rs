@@ -140,6 +140,8 @@ fn main() {
                 rcut: 0.0,
                 cell_factor: o.cell_factor,
                 exact: true,
+                smooth_cutoff: false,
+                walls_count: true,
             };
             let mut s = SphlabKnnUnion {
                 search: CloudSearch::new(settings, pv),
