@@ -278,12 +278,7 @@ pub fn run_one(
     let f_zem = s.fluid.speed_of_sound as f64 / (2.0 * s.spacing as f64);
     let z_spectrum = spectrum_of(&watch.zt);
     if let Some(l) = &mut logger {
-        l.log_spectrum(
-            &solver,
-            "spectrum/residual",
-            &z_spectrum.freq,
-            &z_spectrum.power,
-        );
+        l.log_spectrum("spectrum/residual", &z_spectrum.freq, &z_spectrum.power);
     }
     drop(logger);
     let half = watch.t.last().copied().unwrap_or(0.0) / 2.0;

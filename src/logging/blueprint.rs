@@ -105,8 +105,12 @@ pub fn blueprint_zero_energy(run: &str) -> Blueprint {
         .into(),
     ]);
     let events = TextLogView::new("events").with_origin(format!("/{run}/events"));
+    // A study recording is looked at as a whole: open it at its last frame.
     Blueprint::new(
         Vertical::new([top.into(), plots.into(), events.into()]).with_row_shares([3.0, 2.0, 0.6]),
+    )
+    .with_time_panel(
+        TimePanel::new().with_play_state(rerun::blueprint::components::PlayState::Following),
     )
 }
 

@@ -173,14 +173,13 @@ impl RerunLogger {
         self.check(r);
     }
 
-    /// Log a spectrum (power over frequency, Hz) as a bar chart at `<run>/<leaf>`, at the
-    /// solver's current time.
-    pub fn log_spectrum(&mut self, solver: &Solver, leaf: &str, freq: &[f64], power: &[f64]) {
-        self.set_time(solver);
+    /// Log a spectrum of the whole run (power over frequency, Hz) as a static bar chart at
+    /// `<run>/<leaf>`: it is shown whatever the time cursor.
+    pub fn log_spectrum(&mut self, leaf: &str, freq: &[f64], power: &[f64]) {
         let f: Vec<f32> = freq.iter().map(|&x| x as f32).collect();
         let p: Vec<f32> = power.iter().map(|&x| x as f32).collect();
         let chart = rerun::BarChart::new(p.as_slice()).with_abscissa(f.as_slice());
-        let r = self.rec.log(self.path(leaf), &chart);
+        let r = self.rec.log_static(self.path(leaf), &chart);
         self.check(r);
     }
 

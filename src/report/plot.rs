@@ -25,13 +25,18 @@ pub struct Line {
     pub markers: bool,
 }
 
-const COLORS: [RGBColor; 6] = [
+// Ten distinguishable colours (the study plots up to nine variants).
+const COLORS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
     RGBColor(148, 103, 189),
     RGBColor(90, 90, 90),
+    RGBColor(23, 190, 207),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(140, 86, 75),
 ];
 
 /// Axis scaling of a line plot.
