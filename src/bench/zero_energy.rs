@@ -195,7 +195,7 @@ impl Watch {
                 self.pt[k].push((s.time, p.pressure[i] as f64));
             }
         }
-        if s.step % 20 == 0 {
+        if s.step.is_multiple_of(20) {
             self.rough.push((s.time, roughness(s)));
         }
     }
