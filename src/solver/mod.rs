@@ -421,11 +421,7 @@ impl Solver {
         let p = &mut self.particles;
         let params = &self.params;
         let search = &self.search;
-        let lists = forces::Partners {
-            fluid: &search.interactions,
-            walls: &search.walls,
-        };
-        let uniform = (search.settings.method == Method::Rcut).then_some(search.settings.rcut);
+        let (lists, uniform) = pair_setup(search);
         let s = &mut self.scratch;
         let cached = s.cache_valid;
         with_pair_kernel!(params.kernel, uniform, |k| {
@@ -570,11 +566,7 @@ impl Solver {
         let n = p.n_active;
         let params = &self.params;
         let search = &self.search;
-        let lists = forces::Partners {
-            fluid: &search.interactions,
-            walls: &search.walls,
-        };
-        let uniform = (search.settings.method == Method::Rcut).then_some(search.settings.rcut);
+        let (lists, uniform) = pair_setup(search);
         let s = &mut self.scratch;
         let walls = &search.wall_rows;
         // Pack (x, ρ) of the fluid and of the walls that touch it: the only particles the
@@ -623,13 +615,7 @@ impl Solver {
                 &mut p.pressure[..n],
                 &mut s.packed.vp[..n],
             );
-            let fields = forces::Fields {
-                pos: &p.pos,
-                vel: &p.vel,
-                rho: &p.rho,
-                pressure: &p.pressure,
-                cutoff: &p.cutoff,
-            };
+            let fields = fields(p);
             boundary::wall_pressure(k, params, fields, &search.wall_lists, walls, &mut s.walls);
             {
                 let free_slip = params.slip == Slip::Free;
@@ -677,6 +663,7 @@ impl Solver {
             )
         });
         if gradh {
+            // Field by field: `acc` is written while the others are read.
             let fields = forces::Fields {
                 pos: &p.pos,
                 vel: &p.vel,
@@ -831,7 +818,28 @@ impl Solver {
     }
 }
 
-/// Reorder `data` so that slot `k` receives `data[perm[k]]`.
+/// The partner lists of a pass, and the constant cut-off when the method has one (the pair
+/// kernel is then the plain one).
+fn pair_setup(search: &NeighborSearch) -> (forces::Partners<'_>, Option<f32>) {
+    let lists = forces::Partners {
+        fluid: &search.interactions,
+        walls: &search.walls,
+    };
+    let uniform = (search.settings.method == Method::Rcut).then_some(search.settings.rcut);
+    (lists, uniform)
+}
+
+/// The particle fields the pair passes read.
+fn fields(p: &Particles) -> forces::Fields<'_> {
+    forces::Fields {
+        pos: &p.pos,
+        vel: &p.vel,
+        rho: &p.rho,
+        pressure: &p.pressure,
+        cutoff: &p.cutoff,
+    }
+}
+
 /// The grad-h terms' geometry and density rate; with continuity density, `ρ += step·rate`
 /// (summation density already follows the cut-offs).
 fn grad_h_density(
@@ -842,17 +850,8 @@ fn grad_h_density(
     step: f32,
 ) {
     let n = p.n_active;
-    let fields = forces::Fields {
-        pos: &p.pos,
-        vel: &p.vel,
-        rho: &p.rho,
-        pressure: &p.pressure,
-        cutoff: &p.cutoff,
-    };
-    let lists = forces::Partners {
-        fluid: &search.interactions,
-        walls: &search.walls,
-    };
+    let fields = fields(p);
+    let (lists, _) = pair_setup(search);
     grad_h::with_kernel!(params.kernel, |k| g.density_rate(
         k,
         params.mass,
@@ -903,6 +902,7 @@ fn advance_continuity<P: forces::PairKernel>(
         .for_each(|(r, d)| *r += *d * step);
 }
 
+/// Reorder `data` so that slot `k` receives `data[perm[k]]`.
 fn permute<T: Copy + Send + Sync>(data: &mut [T], perm: &[u32], scratch: &mut Vec<T>) {
     debug_assert_eq!(data.len(), perm.len());
     scratch.clear();
