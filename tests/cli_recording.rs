@@ -12,6 +12,18 @@ fn bin() -> Command {
     c
 }
 
+/// A temporary folder holding `scenarios/hydrostatic.toml`, to run the binary in.
+fn folder_with_the_still_tank() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("scenarios")).unwrap();
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/hydrostatic.toml"),
+        dir.path().join("scenarios/hydrostatic.toml"),
+    )
+    .unwrap();
+    dir
+}
+
 /// Decode the whole file; returns the number of messages.
 fn decode(path: &Path) -> usize {
     let reader = std::io::BufReader::new(std::fs::File::open(path).expect("recording exists"));
@@ -127,13 +139,7 @@ fn a_blow_up_is_reported_and_the_recording_finalised() {
 
 #[test]
 fn without_a_sink_the_run_is_recorded_under_recordings() {
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::create_dir(dir.path().join("scenarios")).unwrap();
-    std::fs::copy(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/hydrostatic.toml"),
-        dir.path().join("scenarios/hydrostatic.toml"),
-    )
-    .unwrap();
+    let dir = folder_with_the_still_tank();
     let out = Command::new(env!("CARGO_BIN_EXE_sphlab"))
         .current_dir(dir.path())
         .args([
@@ -274,13 +280,7 @@ fn spawn_without_rerun_on_path_records_to_a_file() {
         eprintln!("skipped: a viewer listens on 9876 (rerun::spawn would use it)");
         return;
     }
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::create_dir(dir.path().join("scenarios")).unwrap();
-    std::fs::copy(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/hydrostatic.toml"),
-        dir.path().join("scenarios/hydrostatic.toml"),
-    )
-    .unwrap();
+    let dir = folder_with_the_still_tank();
     let empty = dir.path().join("no-bin");
     std::fs::create_dir(&empty).unwrap();
     let run = |extra: &[&str]| {

@@ -438,71 +438,66 @@ pub fn run(plan: &StudyPlan, threads: usize, out: &Path) -> Result<String, Strin
     scenes.dedup();
     for scene in &scenes {
         let rs: Vec<&StudyRun> = runs.iter().filter(|r| &r.scene == scene).collect();
-        plot::lines(
-            &out.join(format!("noise_{scene}.png")),
-            &format!("{scene}: pressure noise (RMS of z_i)"),
-            "t (s)",
-            "pressure noise",
-            &rs.iter()
-                .map(|r| Line {
-                    label: r.variant.clone(),
-                    points: r.noise.clone(),
-                    markers: false,
-                })
-                .collect::<Vec<_>>(),
-            Scale::Linear,
-        )?;
-        plot::lines(
-            &out.join(format!("spectrum_{scene}.png")),
-            &format!("{scene}: power of the pressure residual p_i − p̃_i of tracked particles"),
-            "f / (c / 2dx)",
-            "power (normalised)",
-            &rs.iter()
-                .map(|r| {
-                    let total: f64 = r.z_spectrum.power.iter().sum::<f64>().max(1e-300);
-                    Line {
+        // One line per variant in each of the scene's four plots.
+        let per_variant =
+            |name: &str,
+             title: &str,
+             axes: (&str, &str),
+             scale: Scale,
+             points: &dyn Fn(&StudyRun) -> Vec<(f64, f64)>| {
+                let lines: Vec<Line> = rs
+                    .iter()
+                    .map(|r| Line {
                         label: r.variant.clone(),
-                        points: r
-                            .z_spectrum
-                            .freq
-                            .iter()
-                            .zip(&r.z_spectrum.power)
-                            .map(|(f, p)| (f / r.f_zem, p / total))
-                            .filter(|(_, p)| *p > 0.0)
-                            .collect(),
+                        points: points(r),
                         markers: false,
-                    }
-                })
-                .collect::<Vec<_>>(),
+                    })
+                    .collect();
+                plot::lines(
+                    &out.join(format!("{name}_{scene}.png")),
+                    &format!("{scene}: {title}"),
+                    axes.0,
+                    axes.1,
+                    &lines,
+                    scale,
+                )
+            };
+        per_variant(
+            "noise",
+            "pressure noise (RMS of z_i)",
+            ("t (s)", "pressure noise"),
+            Scale::Linear,
+            &|r| r.noise.clone(),
+        )?;
+        per_variant(
+            "spectrum",
+            "power of the pressure residual p_i − p̃_i of tracked particles",
+            ("f / (c / 2dx)", "power (normalised)"),
             Scale::LogLog,
+            &|r| {
+                let total: f64 = r.z_spectrum.power.iter().sum::<f64>().max(1e-300);
+                r.z_spectrum
+                    .freq
+                    .iter()
+                    .zip(&r.z_spectrum.power)
+                    .map(|(f, p)| (f / r.f_zem, p / total))
+                    .filter(|(_, p)| *p > 0.0)
+                    .collect()
+            },
         )?;
-        plot::lines(
-            &out.join(format!("histograms_{scene}.png")),
-            &format!("{scene}: cut-off radius at the end"),
-            "rcut_i / dx",
-            "share of particles",
-            &rs.iter()
-                .map(|r| Line {
-                    label: r.variant.clone(),
-                    points: histogram(r.cutoffs.iter().map(|&c| c as f64), 1.0, 4.0, 60),
-                    markers: false,
-                })
-                .collect::<Vec<_>>(),
+        per_variant(
+            "histograms",
+            "cut-off radius at the end",
+            ("rcut_i / dx", "share of particles"),
             Scale::Linear,
+            &|r| histogram(r.cutoffs.iter().map(|&c| c as f64), 1.0, 4.0, 60),
         )?;
-        plot::lines(
-            &out.join(format!("neighbors_{scene}.png")),
-            &format!("{scene}: interaction partners + 1 at the end"),
-            "neighbours",
-            "share of particles",
-            &rs.iter()
-                .map(|r| Line {
-                    label: r.variant.clone(),
-                    points: histogram(r.counts.iter().map(|&c| c as f64), 0.0, 120.0, 60),
-                    markers: false,
-                })
-                .collect::<Vec<_>>(),
+        per_variant(
+            "neighbors",
+            "interaction partners + 1 at the end",
+            ("neighbours", "share of particles"),
             Scale::Linear,
+            &|r| histogram(r.counts.iter().map(|&c| c as f64), 0.0, 120.0, 60),
         )?;
     }
     let md = format!(
