@@ -17,6 +17,7 @@ pub mod par;
 pub mod params;
 pub mod report;
 pub mod scenario;
+pub mod signals;
 pub mod solver;
 pub mod sph;
 #[cfg(feature = "viewer")]

@@ -53,49 +53,81 @@ fn verify(path: &Path) {
     );
 }
 
-#[test]
-fn sigint_during_a_recorded_run_leaves_a_valid_recording() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("interrupted.rrd");
+/// Start a recorded run with a summary, wait until it logs, send `signal`, and return its
+/// exit code, stderr and stdout.
+fn stop_a_recorded_run(signal: &str, file: &Path, summary: &Path) -> (Option<i32>, String, String) {
     let mut child = bin()
         .args([
             "run",
             "scenarios/dam_break.toml",
-            "--quiet",
             "--log-every",
             "2",
+            "--end",
+            "100",
             "--set",
             "spacing=0.0071438",
-            "--save",
+            "--summary",
         ])
-        .arg(&file)
-        .stdout(Stdio::null())
+        .arg(summary)
+        .arg("--save")
+        .arg(file)
+        .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait until the run is logging, then interrupt it.
+    // Wait until the run is logging and has printed a progress line (every 5 s), then stop it.
     let t0 = Instant::now();
-    while std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0) < 200_000 {
+    while std::fs::metadata(file).map(|m| m.len()).unwrap_or(0) < 200_000
+        || t0.elapsed() < Duration::from_secs(6)
+    {
         assert!(
             t0.elapsed() < Duration::from_secs(60),
             "the run never started logging"
         );
         assert!(
             child.try_wait().unwrap().is_none(),
-            "the run ended before it could be interrupted"
+            "the run ended before it could be stopped"
         );
         std::thread::sleep(Duration::from_millis(50));
     }
     let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
         .unwrap();
     assert!(status.success());
     let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
-    assert!(err.contains("interrupted at step"), "{err}");
-    verify(&file);
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+    )
+}
+
+/// SIGINT (Ctrl-C), SIGTERM (`timeout`, `kill`) and SIGHUP (a closed terminal) each end the
+/// run at a step: the recording is valid, the summary says what stopped it, and the exit
+/// code is 128 + the signal's number.
+#[test]
+fn every_stop_signal_leaves_a_valid_recording_and_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    for (signal, code) in [("INT", 130), ("TERM", 143), ("HUP", 129)] {
+        let file = dir.path().join(format!("stopped-{signal}.rrd"));
+        let summary = dir.path().join(format!("stopped-{signal}.json"));
+        let (got, err, out) = stop_a_recorded_run(signal, &file, &summary);
+        assert_eq!(got, Some(code), "SIG{signal}: {err}");
+        assert!(
+            err.contains("interrupted at step") && err.contains(&format!("by SIG{signal}")),
+            "SIG{signal}: {err}"
+        );
+        assert!(out.contains("phase"), "SIG{signal}: the phase table is printed: {out}");
+        verify(&file);
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        assert_eq!(json["outcome"]["interrupted"], true, "SIG{signal}");
+        assert_eq!(json["outcome"]["stopped_by"], format!("SIG{signal}"));
+        assert!(json["steps"].as_u64().unwrap() > 0);
+        // Without a terminal the run prints progress lines instead of a bar.
+        assert!(err.contains("% done"), "SIG{signal}: no progress line in {err}");
+    }
 }
 
 #[test]

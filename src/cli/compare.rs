@@ -1,8 +1,9 @@
 //! `sphlab compare`: two solvers from the identical initial state, in lockstep, logged into
 //! one recording under two names (the paper's side-by-side figures in one window).
 
-use super::run::{check_memory, check_solver, interrupt_flag, print_phase_table};
-use super::{EXIT_BLEW_UP, EXIT_INTERRUPTED, LogArgs, SolverArgs, bad_input, summary};
+use super::run::{check_memory, check_solver, print_phase_table};
+use super::{EXIT_BLEW_UP, LogArgs, SolverArgs, bad_input, summary};
+use crate::signals;
 use crate::driver::{self, Control, Lane, Series};
 use crate::logging::{self, RerunLogger};
 use crate::scenario::{self, Scenario};
@@ -157,7 +158,7 @@ pub fn compare(args: CompareArgs) -> i32 {
         let ctl = Control {
             end,
             sample_interval: sa.output.sample_interval,
-            stop: interrupt_flag(),
+            stop: signals::stop_flag(),
         };
         let mut series_a = Series::for_solver(&a);
         let mut series_b = Series::for_solver(&b);
@@ -182,36 +183,37 @@ pub fn compare(args: CompareArgs) -> i32 {
         drop(lb);
         let ke = |s: &Series| s.get("kinetic_energy").unwrap_or(&[]).to_vec();
         let diff = max_relative_difference(&series_a.time, &ke(&series_a), &series_b.time, &ke(&series_b));
-        for (name, sol) in [(&name_a, &a), (&name_b, &b)] {
-            println!("== {name}: {} steps, t = {:.4} s", sol.step, sol.time);
-            print_phase_table(sol);
-        }
         let ta = a.totals.total() / a.step.max(1) as f64;
         let tb = b.totals.total() / b.step.max(1) as f64;
-        println!(
-            "time per step: {name_b}/{name_a} = {:.2}; kinetic energy max relative difference: {:.2}%",
-            tb / ta.max(1e-300),
-            100.0 * diff
-        );
         if let Some(path) = &args.control.summary {
             let json = serde_json::json!({
                 "a": summary::summary(&sa, &mut a, &series_a, &outcomes[0], wall, threads),
                 "b": summary::summary(&sb, &mut b, &series_b, &outcomes[1], wall, threads),
-                "names": [name_a, name_b],
+                "names": [&name_a, &name_b],
                 "kinetic_energy_max_rel_diff": diff,
                 "step_time_ratio_b_over_a": tb / ta.max(1e-300),
             });
             if let Err(e) = std::fs::write(path, serde_json::to_string_pretty(&json).expect("serialises")) {
-                eprintln!("error: cannot write the summary `{}`: {e}", path.display());
+                err!("error: cannot write the summary `{}`: {e}", path.display());
                 return 1;
             }
         }
+        for (name, sol) in [(&name_a, &a), (&name_b, &b)] {
+            out!("== {name}: {} steps, t = {:.4} s", sol.step, sol.time);
+            print_phase_table(sol);
+        }
+        out!(
+            "time per step: {name_b}/{name_a} = {:.2}; kinetic energy max relative difference: {:.2}%",
+            tb / ta.max(1e-300),
+            100.0 * diff
+        );
         if let Some(b) = outcomes.iter().find_map(|o| o.blew_up.as_ref()) {
-            eprintln!("error: {b}");
+            err!("error: {b}");
             return EXIT_BLEW_UP;
         }
         if outcomes.iter().any(|o| o.interrupted) {
-            return EXIT_INTERRUPTED;
+            err!("interrupted by {}; the recording and the summary are complete up to that step", signals::name());
+            return signals::exit_code();
         }
         0
     })

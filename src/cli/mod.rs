@@ -1,5 +1,22 @@
 //! The `sphlab` command line.
 
+/// `println!` that does not panic when stdout is gone (a terminal closed by SIGHUP): the
+/// run's end must still write its summary and exit with its code.
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `eprintln!` that does not panic when stderr is gone.
+macro_rules! err {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
 pub mod bench;
 pub mod compare;
 pub mod logargs;
@@ -16,7 +33,7 @@ use std::path::PathBuf;
 pub const EXIT_BAD_INPUT: i32 = 2;
 /// Exit code of a run that blew up.
 pub const EXIT_BLEW_UP: i32 = 3;
-/// Exit code of a run interrupted by Ctrl-C.
+/// Exit code of a run interrupted by Ctrl-C (SIGTERM gives 143, SIGHUP 129: see [`crate::signals`]).
 pub const EXIT_INTERRUPTED: i32 = 130;
 
 /// sphlab: SPH with constant cut-off radius vs constant number of neighbours.

@@ -106,7 +106,15 @@ pub fn panel(args: PanelArgs) -> i32 {
                 screenshot_switch_at: args.screenshot_switch_at,
             };
             match ui::run_app(scenario, w, app) {
-                Ok(()) => return 0,
+                Ok(()) => {
+                    return match crate::signals::received() {
+                        Some((name, code)) => {
+                            eprintln!("sphlab panel: stopped by {name}; the recording is complete");
+                            code
+                        }
+                        None => 0,
+                    };
+                }
                 Err(e) => {
                     eprintln!("sphlab panel: {e}; recording the run instead, as `sphlab run` does")
                 }

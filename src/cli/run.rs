@@ -1,14 +1,14 @@
 //! `sphlab run`: a headless run with a progress bar, a phase table and a JSON summary.
 
-use super::{EXIT_BLEW_UP, EXIT_INTERRUPTED, RunArgs, SolverArgs, bad_input, summary};
+use super::{EXIT_BLEW_UP, RunArgs, SolverArgs, bad_input, summary};
+use crate::signals;
 use crate::driver::{self, Control, End, Series};
 use crate::logging::{self, RerunLogger};
 use crate::scenario::{self, Scenario};
 use crate::solver::Solver;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::io::IsTerminal;
 use std::time::Instant;
 
 /// Bytes a particle needs, measured on the dam break (particles, lists, grid, scratch).
@@ -103,19 +103,6 @@ pub fn thread_pool(threads: Option<u16>) -> Result<rayon::ThreadPool, String> {
         .map_err(|e| format!("cannot start {threads:?} threads: {e}"))
 }
 
-/// The stop flag set by Ctrl-C (installed once per process).
-pub fn interrupt_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let f = Arc::new(AtomicBool::new(false));
-        let g = f.clone();
-        // If a handler cannot be installed the run still works; Ctrl-C then kills it.
-        let _ = ctrlc::set_handler(move || g.store(true, Ordering::SeqCst));
-        f
-    })
-    .clone()
-}
-
 /// The end condition from the flags or the scenario.
 pub fn end_of(s: &Scenario, end: Option<f64>, steps: Option<u64>) -> Result<End, String> {
     match (end, steps) {
@@ -133,12 +120,12 @@ pub fn end_of(s: &Scenario, end: Option<f64>, steps: Option<u64>) -> Result<End,
 pub fn print_phase_table(solver: &Solver) {
     let steps = solver.step.max(1) as f64;
     let total = solver.totals.total().max(1e-300);
-    println!(
+    out!(
         "{:<14} {:>10} {:>12} {:>7}",
         "phase", "total s", "ms/step", "share"
     );
     for (ph, t) in solver.totals.iter() {
-        println!(
+        out!(
             "{:<14} {:>10.3} {:>12.4} {:>6.1}%",
             ph.name(),
             t,
@@ -146,7 +133,7 @@ pub fn print_phase_table(solver: &Solver) {
             100.0 * t / total
         );
     }
-    println!(
+    out!(
         "{:<14} {:>10.3} {:>12.4} {:>6.1}%",
         "total",
         total,
@@ -192,7 +179,7 @@ pub fn run(args: RunArgs) -> i32 {
         let ctl = Control {
             end,
             sample_interval: scenario.output.sample_interval,
-            stop: interrupt_flag(),
+            stop: signals::stop_flag(),
         };
         let method = st.method.name();
         let mut logger = match args.log.open(&format!("{}-{method}", scenario.name)) {
@@ -216,7 +203,17 @@ pub fn run(args: RunArgs) -> i32 {
         bar.finish();
         // Dropping the last handle of the stream writes the .rrd footer.
         drop(logger);
-        println!(
+        // The summary before anything is printed: after SIGHUP the terminal may be gone.
+        if let Some(path) = &args.control.summary {
+            let json = summary::summary(&scenario, &mut solver, &series, &outcome, wall, threads);
+            let text = serde_json::to_string_pretty(&json).expect("summary serialises");
+            if let Err(e) = std::fs::write(path, text) {
+                err!("error: cannot write the summary `{}`: {e}", path.display());
+                return 1;
+            }
+            err!("summary written to {}", path.display());
+        }
+        out!(
             "{} steps, t = {:.4} s, {:.2} s wall, {:.1} steps/s, {} active / {} retired / {} escaped",
             solver.step,
             solver.time,
@@ -227,36 +224,38 @@ pub fn run(args: RunArgs) -> i32 {
             solver.escaped
         );
         print_phase_table(&solver);
-        println!(
+        out!(
             "logging and progress between steps: {:.3} s ({:.1}% of the step time)",
             outcome.observer_time,
             100.0 * outcome.observer_time / solver.totals.total().max(1e-12)
         );
-        if let Some(path) = &args.control.summary {
-            let json = summary::summary(&scenario, &mut solver, &series, &outcome, wall, threads);
-            let text = serde_json::to_string_pretty(&json).expect("summary serialises");
-            if let Err(e) = std::fs::write(path, text) {
-                eprintln!("error: cannot write the summary `{}`: {e}", path.display());
-                return 1;
-            }
-            eprintln!("summary written to {}", path.display());
-        }
         if let Some(b) = &outcome.blew_up {
-            eprintln!("error: {b}");
+            err!("error: {b}");
             return EXIT_BLEW_UP;
         }
         if outcome.interrupted {
-            eprintln!("interrupted at step {} (t = {:.4} s)", solver.step, solver.time);
-            return EXIT_INTERRUPTED;
+            err!(
+                "interrupted at step {} (t = {:.4} s) by {}; the recording and the summary are complete up to that step",
+                solver.step,
+                solver.time,
+                signals::name()
+            );
+            return signals::exit_code();
         }
         0
     })
 }
 
-/// The progress bar, as an observer.
+/// Seconds between progress lines when stderr is not a terminal.
+const PROGRESS_LINE_EVERY: f64 = 5.0;
+
+/// The progress: a bar on a terminal, otherwise (a pipe, a log file, CI, `nohup`) a line
+/// every few seconds, so that a run without a terminal still shows it is working.
 struct Progress {
     bar: ProgressBar,
     end: End,
+    /// Start and time of the last line, when printing lines.
+    lines: Option<(Instant, Instant)>,
 }
 
 impl Progress {
@@ -265,7 +264,8 @@ impl Progress {
             End::Time(_) => 1000,
             End::Steps(k) => k,
         };
-        let bar = if quiet {
+        let terminal = std::io::stderr().is_terminal();
+        let bar = if quiet || !terminal {
             ProgressBar::hidden()
         } else {
             ProgressBar::new(len)
@@ -274,11 +274,21 @@ impl Progress {
             ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} [{elapsed_precise}<{eta}]")
                 .expect("valid template"),
         );
-        Progress { bar, end }
+        let lines = (!quiet && !terminal).then(|| (Instant::now(), Instant::now()));
+        Progress { bar, end, lines }
     }
 
     fn finish(&self) {
         self.bar.finish_and_clear();
+    }
+
+    /// Fraction of the run done.
+    fn done(&self, s: &Solver) -> f64 {
+        match self.end {
+            End::Time(t) => s.time / t,
+            End::Steps(k) => s.step as f64 / k as f64,
+        }
+        .clamp(0.0, 1.0)
     }
 }
 
@@ -287,12 +297,24 @@ impl driver::Observer for Progress {
         if !s.step.is_multiple_of(16) {
             return;
         }
-        match self.end {
-            End::Time(t) => self
-                .bar
-                .set_position((1000.0 * s.time / t).min(1000.0) as u64),
-            End::Steps(_) => self.bar.set_position(s.step),
+        let done = self.done(s);
+        if let Some((start, last)) = &mut self.lines {
+            if last.elapsed().as_secs_f64() >= PROGRESS_LINE_EVERY {
+                *last = Instant::now();
+                let el = start.elapsed().as_secs_f64();
+                let eta = if done > 0.0 { el * (1.0 - done) / done } else { 0.0 };
+                err!(
+                    "sphlab: step {} t = {:.4} s, {:.1}% done, {:.0} s elapsed, about {:.0} s to go",
+                    s.step,
+                    s.time,
+                    100.0 * done,
+                    el,
+                    eta
+                );
+            }
+            return;
         }
+        self.bar.set_position((done * self.bar.length().unwrap_or(1000) as f64) as u64);
         let ke = s.stats().kinetic_energy;
         self.bar
             .set_message(format!("step {} t={:.3}s KE={ke:.3e}J", s.step, s.time));

@@ -64,6 +64,7 @@ pub fn summary(
         "outcome": {
             "completed": outcome.completed,
             "interrupted": outcome.interrupted,
+            "stopped_by": outcome.interrupted.then(crate::signals::name),
             "blew_up": outcome.blew_up.as_ref().map(|b| b.to_string()),
         },
         "observer_time": outcome.observer_time,

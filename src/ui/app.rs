@@ -62,6 +62,8 @@ struct PanelApp {
     frames: u32,
     requested: bool,
     closing: bool,
+    /// Set by SIGINT, SIGTERM or SIGHUP.
+    stop: Arc<std::sync::atomic::AtomicBool>,
 }
 
 /// Frames drawn before the screenshot is taken (the viewer ingests and lays out meanwhile).
@@ -138,6 +140,13 @@ impl eframe::App for PanelApp {
         if !self.closing {
             self.screenshot(ctx);
         }
+        // SIGINT, SIGTERM or SIGHUP: close as the window's button does, so the worker
+        // finalises the recording; polled also while paused.
+        if !self.closing && self.stop.load(std::sync::atomic::Ordering::Relaxed) {
+            self.closing = true;
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+        ctx.request_repaint_after(Duration::from_millis(250));
         if self.closing {
             return;
         }
@@ -244,6 +253,7 @@ pub fn run_app(
         o.selection = Some(Ps::Collapsed);
     }
     let screenshot = app.screenshot.clone();
+    let stop = crate::signals::stop_flag();
     let handle = runtime.handle().clone();
     let result = eframe::run_native(
         &title,
@@ -270,6 +280,7 @@ pub fn run_app(
                 frames: 0,
                 requested: false,
                 closing: false,
+                stop,
             }))
         }),
     );
