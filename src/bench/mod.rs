@@ -6,6 +6,7 @@ pub mod accuracy;
 pub mod calibrate;
 pub mod scaling;
 pub mod skip;
+pub mod spheric;
 pub mod still;
 pub mod stress;
 pub mod timing;

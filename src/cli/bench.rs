@@ -26,6 +26,102 @@ pub enum BenchCommand {
     /// The zero-energy-mode study: pressure noise, spectra, cut-off field and cost per
     /// scene and variant (method, the candidate causes' switches, their cures).
     ZeroEnergy(ZeroEnergyArgs),
+    /// SPHERIC test 2 (3-D dam break on a box, Kleefsman et al. 2005): water heights H1–H4
+    /// and pressures P1–P8 against the experiment, per method and spacing.
+    Spheric(SphericArgs),
+}
+
+/// Arguments of `sphlab bench spheric`.
+#[derive(Args, Debug)]
+pub struct SphericArgs {
+    /// The benchmark's scenario.
+    #[arg(long, default_value = bench::spheric::SCENARIO)]
+    pub scenario: PathBuf,
+    /// Particle spacings (m); the default pair runs in minutes and in about an hour on
+    /// 2 cores (0.0366 m = twice the benchmark's reference 0.0183 m).
+    #[arg(long, value_delimiter = ',', default_value = "0.0366,0.0229")]
+    pub spacings: Vec<f32>,
+    /// Methods.
+    #[arg(long, value_delimiter = ',', default_value = "rcut,knn")]
+    pub methods: Vec<String>,
+    /// Simulated time (s; default the scenario's 6 s).
+    #[arg(long)]
+    pub end: Option<f64>,
+    /// Overrides for every run.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// The measured series.
+    #[arg(long, default_value = bench::spheric::MEASURED)]
+    pub data: PathBuf,
+    /// Remake the tables and plots from the runs saved in --out, without running.
+    #[arg(long)]
+    pub replot: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Output folder.
+    #[arg(long, default_value = "out/bench-spheric")]
+    pub out: PathBuf,
+}
+
+/// `sphlab bench spheric`.
+fn spheric(a: SphericArgs) -> i32 {
+    use crate::bench::spheric;
+    let done = |r: Result<String, String>| match r {
+        Ok(md) => {
+            println!("{md}");
+            eprintln!("written to {}", a.out.display());
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    };
+    if a.replot {
+        return done(spheric::replot(&a.data, &a.out));
+    }
+    if let Err(e) = spheric::Experiment::read(&a.data) {
+        return bad_input(format!("--data: {e}"));
+    }
+    let mut methods = Vec::new();
+    for m in &a.methods {
+        match crate::neighbors::Method::parse(m) {
+            Some(m) => methods.push(m),
+            None => return bad_input(format!("--methods: `{m}` is not a method (rcut, knn)")),
+        }
+    }
+    if a.spacings.is_empty() || a.spacings.iter().any(|&d| !(d.is_finite() && d > 0.0)) {
+        return bad_input("--spacings: give spacings in metres, each > 0, e.g. 0.0366,0.0229");
+    }
+    if a.end.is_some_and(|e| !(e.is_finite() && e > 0.0)) {
+        return bad_input("--end must be > 0 s");
+    }
+    for &dx in &a.spacings {
+        let mut sets = a.set.clone();
+        sets.push(format!("spacing={dx}"));
+        match crate::scenario::load(&a.scenario, &sets) {
+            Ok(s) => {
+                if let Err(e) = super::run::check_memory(&s) {
+                    return bad_input(format!("--spacings {dx}: {e}"));
+                }
+            }
+            Err(e) => return bad_input(e),
+        }
+    }
+    let plan = spheric::Plan {
+        scenario: a.scenario.clone(),
+        spacings: a.spacings.clone(),
+        methods,
+        end: a.end,
+        sets: a.set.clone(),
+    };
+    let pool = match thread_pool(a.threads) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let threads = pool.current_num_threads();
+    done(pool.install(|| spheric::run(&plan, &a.data, &a.out, threads)))
 }
 
 /// Arguments of `sphlab bench zero-energy`.
@@ -429,6 +525,7 @@ pub fn bench(cmd: BenchCommand) -> i32 {
         BenchCommand::Skip(a) => skip(a),
         BenchCommand::Still(a) => still(a),
         BenchCommand::ZeroEnergy(a) => zero_energy(a),
+        BenchCommand::Spheric(a) => spheric(a),
         BenchCommand::Scaling(a) => scaling(a),
         BenchCommand::Accuracy(a) if a.replot => match bench::accuracy::replot(&a.out) {
             Ok(()) => {

@@ -225,6 +225,27 @@ impl RerunLogger {
         );
         self.check(r);
 
+        // Obstacles: their surfaces, flat-shaded, half transparent over their wall particles.
+        for (k, (_, tris)) in g.obstacles.iter().enumerate() {
+            let pos: Vec<[f32; 3]> = tris.iter().flatten().map(|v| v.to_array()).collect();
+            let normals: Vec<[f32; 3]> = tris
+                .iter()
+                .flat_map(|t| {
+                    let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero();
+                    [n.to_array(); 3]
+                })
+                .collect();
+            let idx: Vec<[u32; 3]> = (0..tris.len() as u32)
+                .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+                .collect();
+            let mesh = rerun::Mesh3D::new(pos)
+                .with_triangle_indices(idx)
+                .with_vertex_normals(normals)
+                .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(190, 150, 90, 160));
+            let r = self.rec.log_static(self.path(&format!("obstacles/{k}")), &mesh);
+            self.check(r);
+        }
+
         let (dlo, dhi) = self.opts.density_range;
         let rc = solver.search.settings.rcut;
         let text = format!(

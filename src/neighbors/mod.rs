@@ -78,6 +78,13 @@ impl Method {
         }
     }
 
+    /// The method of this name (`rcut`, `knn`).
+    pub fn parse(name: &str) -> Option<Method> {
+        [Method::Rcut, Method::Knn]
+            .into_iter()
+            .find(|m| m.name() == name.trim())
+    }
+
     /// The other method (the panel's side-by-side partner, `compare`'s default pair).
     pub fn other(self) -> Method {
         match self {

@@ -100,8 +100,46 @@ pub fn lines(
     register_font();
     let root = BitMapBackend::new(path, (1000, 650)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
+    draw_lines(&root, title, xlabel, ylabel, lines, scale)?;
+    root.present()
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// One chart of a [`grid`].
+#[derive(Clone, Debug)]
+pub struct Panel {
+    /// Chart title.
+    pub title: String,
+    /// y-axis label.
+    pub ylabel: String,
+    /// The lines.
+    pub lines: Vec<Line>,
+}
+
+/// Draw several linear line plots sharing an x label, `cols` to a row, into one PNG file.
+pub fn grid(path: &Path, xlabel: &str, panels: &[Panel], cols: usize) -> Result<(), String> {
+    register_font();
+    let cols = cols.max(1);
+    let rows = panels.len().div_ceil(cols).max(1);
+    let root = BitMapBackend::new(path, (700 * cols as u32, 420 * rows as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    for (area, p) in root.split_evenly((rows, cols)).iter().zip(panels) {
+        draw_lines(area, &p.title, xlabel, &p.ylabel, &p.lines, Scale::Linear)?;
+    }
+    root.present()
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+fn draw_lines(
+    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    lines: &[Line],
+    scale: Scale,
+) -> Result<(), String> {
     let (x0, x1, y0, y1) = bounds(lines, scale == Scale::LogLog);
-    let mut b = ChartBuilder::on(&root);
+    let mut b = ChartBuilder::on(root);
     b.caption(title, ("sans-serif", 26))
         .margin(20)
         .x_label_area_size(50)
@@ -164,8 +202,7 @@ pub fn lines(
                 .map_err(|e| e.to_string())?
         ),
     }
-    root.present()
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    Ok(())
 }
 
 /// Draw a grouped bar chart: one group per category, one bar per series in each group.

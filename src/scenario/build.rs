@@ -1,6 +1,7 @@
 //! Turning a scenario into particles: fluid blocks on a lattice of spacing dx, and walls of
 //! fixed boundary particles continuing that lattice outside the tank, minus the openings.
 
+use super::obstacles::{self, Body};
 use super::{Initial, Scenario};
 use crate::sph::eos;
 use glam::Vec3A;
@@ -33,6 +34,8 @@ pub struct Scene {
     pub layers: usize,
     /// Height of the highest fluid block's top above the tank floor (m).
     pub fluid_height: f32,
+    /// The obstacles: their lattice sites and surfaces.
+    pub bodies: Vec<Body>,
 }
 
 /// Wall layers needed for a full support: the larger of rcut and rN, with room for the
@@ -80,8 +83,16 @@ pub fn build(s: &Scenario) -> Scene {
     let at = |i: i64, j: i64, k: i64| tmin + (Vec3A::new(i as f32, j as f32, k as f32) + 0.5) * dx;
     let layers = wall_layers(s);
     let l = layers as i64;
+    // The obstacles were read once by validation; a mesh file that vanished since is said
+    // and left out rather than stopping the run.
+    let bodies = obstacles::bodies(s, tmin).unwrap_or_else(|e| {
+        eprintln!("warning: {e}; the scene is built without its obstacles");
+        Vec::new()
+    });
+    let in_body = |i: [i64; 3]| bodies.iter().any(|b| b.solid.contains(i));
 
-    // Fluid: lattice sites of the tank whose centres lie in a block; overlaps count once.
+    // Fluid: lattice sites of the tank whose centres lie in a block and not in an obstacle;
+    // overlaps count once.
     let mut taken = HashSet::new();
     let mut fluid_pos = Vec::new();
     let mut fluid_top = Vec::new();
@@ -96,7 +107,7 @@ pub fn build(s: &Scenario) -> Scene {
         for k in lo[2]..hi[2] {
             for j in lo[1]..hi[1] {
                 for i in lo[0]..hi[0] {
-                    if taken.insert((i, j, k)) {
+                    if !in_body([i, j, k]) && taken.insert((i, j, k)) {
                         fluid_pos.push(at(i, j, k));
                         fluid_top.push(top);
                     }
@@ -141,6 +152,18 @@ pub fn build(s: &Scenario) -> Scene {
         }
     }
 
+    // Obstacles: their sites within `layers` of the surface, inside the tank (the tank's
+    // own walls cover the rest), each site once.
+    let mut solid_taken = HashSet::new();
+    for b in &bodies {
+        for i in obstacles::wall_sites(&b.solid, layers) {
+            let in_tank = (0..3).all(|a| i[a] >= 0 && i[a] < n[a]) || !s.tank.walls;
+            if in_tank && solid_taken.insert(i) {
+                wall_pos.push(at(i[0], i[1], i[2]));
+            }
+        }
+    }
+
     let wall = layers as f32 * dx;
     let (domain_lo, domain_hi) = match &s.domain {
         Some(d) => (Vec3A::from(d.min), Vec3A::from(d.max)),
@@ -164,6 +187,7 @@ pub fn build(s: &Scenario) -> Scene {
         domain_hi,
         layers,
         fluid_height,
+        bodies,
     }
 }
 

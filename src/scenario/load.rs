@@ -13,11 +13,23 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError
             format!("cannot read the scenario file ({e}); give the path of a .toml file such as scenarios/dam_break.toml"),
         )
     })?;
-    from_str(&text, &file, overrides)
+    let dir = path.parent().unwrap_or(Path::new(""));
+    from_str_in(&text, &file, overrides, dir)
 }
 
-/// Parse scenario text (`file` names it in messages), apply overrides, validate.
+/// Parse scenario text (`file` names it in messages), apply overrides, validate; mesh files
+/// are looked up from the current folder.
 pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    from_str_in(text, file, overrides, Path::new(""))
+}
+
+/// As [`from_str`], with relative mesh paths taken from `dir` (the scenario file's folder).
+pub fn from_str_in(
+    text: &str,
+    file: &str,
+    overrides: &[String],
+    dir: &Path,
+) -> Result<Scenario, ScenarioError> {
     // Parse the file as written first, so that errors carry its line numbers.
     let parsed: Scenario = toml::from_str(text).map_err(|e| toml_error(file, &e))?;
     let scenario = if overrides.is_empty() {
@@ -38,6 +50,14 @@ pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario
             )
         })?
     };
+    let mut scenario = scenario;
+    for o in &mut scenario.obstacles {
+        if let super::Obstacle::Mesh { file: mesh, .. } = o
+            && mesh.is_relative()
+        {
+            *mesh = dir.join(&*mesh);
+        }
+    }
     validate::validate(&scenario).map_err(|(key, msg)| ScenarioError::key(file, key, msg))?;
     Ok(scenario)
 }

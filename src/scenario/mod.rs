@@ -5,6 +5,7 @@
 pub mod build;
 pub(crate) mod error;
 pub mod load;
+pub mod obstacles;
 pub(crate) mod validate;
 
 use crate::neighbors::Method;
@@ -55,6 +56,38 @@ pub struct Scenario {
     /// Probes recorded over time.
     #[serde(default)]
     pub probes: Vec<Probe>,
+    /// Solid bodies inside the tank (boxes, STL meshes), made of wall particles.
+    #[serde(default)]
+    pub obstacles: Vec<Obstacle>,
+}
+
+/// A solid body inside the tank, sampled into wall particles on the fluid's lattice (see
+/// [`obstacles`]).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Obstacle {
+    /// An axis-aligned box.
+    Box {
+        /// Lower corner (m).
+        min: [f32; 3],
+        /// Upper corner (m).
+        max: [f32; 3],
+    },
+    /// A closed triangle mesh read from an STL file (binary or ASCII).
+    Mesh {
+        /// The STL file; a relative path is taken from the scenario file's folder.
+        file: std::path::PathBuf,
+        /// Factor applied to the file's coordinates (e.g. 0.001 for a mesh in mm).
+        #[serde(default = "unit_scale")]
+        scale: f32,
+        /// Added to the scaled coordinates (m).
+        #[serde(default)]
+        offset: [f32; 3],
+    },
+}
+
+fn unit_scale() -> f32 {
+    1.0
 }
 
 fn default_gravity() -> [f32; 3] {
@@ -349,12 +382,18 @@ pub enum Probe {
         /// x and y of the point.
         at: [f32; 2],
     },
-    /// Pressure at a point (Pa), kernel-interpolated from the fluid.
+    /// Pressure at a point (Pa), kernel-interpolated from the fluid; with `normal`, a sensor
+    /// on a wall's or obstacle's face that sees only the fluid on the side the normal points
+    /// to, as a pressure transducer flush with the face does.
     Pressure {
         /// Series name.
         name: String,
-        /// The point.
+        /// The point (on the face, for a sensor).
         at: [f32; 3],
+        /// Outward normal of the face the sensor sits on (into the fluid); absent = a point
+        /// in the fluid.
+        #[serde(default)]
+        normal: Option<[f32; 3]>,
     },
     /// Cumulative number of particles that left through the openings.
     Outflow {

@@ -1,7 +1,7 @@
 //! Checks on a parsed scenario: every value in range, fluid inside the tank, probes
 //! well-formed. Each failure names the key and what is expected.
 
-use super::{Probe, Scenario};
+use super::{Obstacle, Probe, Scenario};
 
 type Check = Result<(), (String, String)>;
 
@@ -188,8 +188,79 @@ pub fn validate(s: &Scenario) -> Check {
             Probe::WaterHeight { at, .. } if !at.iter().all(|x| x.is_finite()) => {
                 return fail(&format!("{key}.at"), "must hold finite numbers");
             }
-            Probe::Pressure { at, .. } => finite3(&format!("{key}.at"), *at)?,
+            Probe::Pressure { at, normal, .. } => {
+                finite3(&format!("{key}.at"), *at)?;
+                if let Some(n) = normal {
+                    finite3(&format!("{key}.normal"), *n)?;
+                    if glam::Vec3::from(*n).length() < 1e-6 {
+                        return fail(
+                            &format!("{key}.normal"),
+                            "must be a non-zero vector pointing out of the face into the fluid",
+                        );
+                    }
+                }
+            }
             _ => {}
+        }
+    }
+    obstacles(s)
+}
+
+/// Each obstacle well-formed, overlapping the tank, and thick enough for the lattice.
+fn obstacles(s: &Scenario) -> Check {
+    let dx = s.spacing;
+    for (k, o) in s.obstacles.iter().enumerate() {
+        let key = format!("obstacles.{k}");
+        let (lo, hi) = match o {
+            Obstacle::Box { min, max } => {
+                ordered(&key, *min, *max)?;
+                // A site belongs to the box when its centre is inside: at least one per axis.
+                for a in 0..3 {
+                    let first = ((min[a] - s.tank.min[a]) / dx - 0.5).floor() + 1.0;
+                    let centre = s.tank.min[a] + (first + 0.5) * dx;
+                    if centre >= max[a] {
+                        return fail(
+                            &key,
+                            format!(
+                                "the box is thinner than the lattice resolves along {} (no particle centre between {} and {} m at spacing {dx} m); make it thicker or the spacing smaller",
+                                ["x", "y", "z"][a],
+                                min[a],
+                                max[a]
+                            ),
+                        );
+                    }
+                }
+                (*min, *max)
+            }
+            Obstacle::Mesh {
+                file,
+                scale,
+                offset,
+            } => {
+                if !(scale.is_finite() && *scale > 0.0) {
+                    return fail(&format!("{key}.scale"), format!("must be > 0 (got {scale})"));
+                }
+                finite3(&format!("{key}.offset"), *offset)?;
+                let tris = super::obstacles::read_mesh(file, *scale, *offset)
+                    .map_err(|m| (format!("{key}.file"), m))?;
+                let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+                for p in tris.iter().flatten() {
+                    for a in 0..3 {
+                        lo[a] = lo[a].min(p[a]);
+                        hi[a] = hi[a].max(p[a]);
+                    }
+                }
+                (lo, hi)
+            }
+        };
+        if (0..3).any(|a| hi[a] <= s.tank.min[a] || lo[a] >= s.tank.max[a]) {
+            return fail(
+                &key,
+                format!(
+                    "the obstacle (from {lo:?} to {hi:?}) lies outside the tank ({:?} to {:?})",
+                    s.tank.min, s.tank.max
+                ),
+            );
         }
     }
     Ok(())

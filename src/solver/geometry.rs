@@ -2,6 +2,7 @@
 //! whether a fluid particle is inside, has left through an opening, or has leaked.
 
 use crate::scenario::Opening;
+use crate::scenario::obstacles::{Solid, Triangle};
 use glam::Vec3A;
 
 /// Most openings a tank may have.
@@ -40,6 +41,15 @@ pub struct Geometry {
     /// How far beyond a wall face a particle may go before it counts as outside: half a
     /// spacing, the centre line of the first layer of wall particles.
     pub tolerance: f32,
+    /// Obstacles: the lattice sites more than one site inside each (a fluid particle nearest
+    /// to one has gone through the obstacle's wall particles: a leak).
+    pub solids: Vec<Solid>,
+    /// Obstacles: every lattice site inside each.
+    pub obstacle_sites: Vec<Solid>,
+    /// The lattice's spacing (site `(i, j, k)` is centred at `tank_min + (i + ½)·dx`).
+    pub spacing: f32,
+    /// The obstacles' names and surfaces, for the viewer.
+    pub obstacles: Vec<(String, Vec<Triangle>)>,
 }
 
 impl Geometry {
@@ -52,6 +62,50 @@ impl Geometry {
     /// of open walls), so that exits must be tracked per particle.
     pub fn tracks_exits(&self) -> bool {
         self.walls && (self.has_openings() || !self.lid)
+    }
+
+    /// Whether `p` is deep inside an obstacle.
+    #[inline]
+    fn in_solid(&self, p: Vec3A) -> bool {
+        if self.solids.is_empty() {
+            return false;
+        }
+        let i = ((p - self.tank_min) / self.spacing).floor();
+        let i = [i.x as i64, i.y as i64, i.z as i64];
+        self.solids.iter().any(|s| s.contains(i))
+    }
+
+    /// Whether the lattice site nearest to `p` is solid: a wall particle's site of the tank
+    /// (outside its interior, not above an open top) or of an obstacle.
+    pub fn solid_at(&self, p: Vec3A) -> bool {
+        let f = ((p - self.tank_min) / self.spacing).floor();
+        let i = [f.x as i64, f.y as i64, f.z as i64];
+        let n = ((self.tank_max - self.tank_min) / self.spacing).round();
+        let n = [n.x as i64, n.y as i64, n.z as i64];
+        let outside = (0..3).any(|a| i[a] < 0 || (i[a] >= n[a] && (a < 2 || self.lid)));
+        (self.walls && outside) || self.obstacle_sites.iter().any(|s| s.contains(i))
+    }
+
+    /// The point of the discretised face nearest to `at` along the outward normal `n`: the
+    /// lattice's solid ends half a spacing beyond its outermost wall particles, which may lie
+    /// up to half a spacing from the face as given. Searched within two spacings, to a
+    /// sixteenth of one; `at` itself when no face is found there.
+    pub fn face_point(&self, at: Vec3A, n: Vec3A) -> Vec3A {
+        let step = self.spacing / 16.0;
+        let n = n.normalize_or_zero();
+        if self.solid_at(at) {
+            // Inside the discretised solid: out along n to the first fluid-side point.
+            (1..=32)
+                .map(|k| at + n * (k as f32 * step))
+                .find(|p| !self.solid_at(*p))
+                .unwrap_or(at)
+        } else {
+            // In the fluid: back along n to the solid, the face is the last fluid-side point.
+            (1..=32)
+                .map(|k| at - n * (k as f32 * step))
+                .find(|p| self.solid_at(*p))
+                .map_or(at, |p| p + n * step)
+        }
     }
 
     /// Classify a fluid position.
@@ -67,7 +121,11 @@ impl Geometry {
             above.set(2, false);
         }
         if !(below.any() || above.any()) {
-            return Where::Inside;
+            return if self.in_solid(p) {
+                Where::Leaked
+            } else {
+                Where::Inside
+            };
         }
         if !self.lid && p.z > self.tank_max.z {
             return Where::OverTop;

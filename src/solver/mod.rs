@@ -128,6 +128,14 @@ impl Solver {
             lid: s.tank.lid,
             openings: s.tank.openings.clone(),
             tolerance: 0.5 * s.spacing,
+            solids: scene.bodies.iter().map(|b| b.solid.eroded(1)).collect(),
+            obstacle_sites: scene.bodies.iter().map(|b| b.solid.clone()).collect(),
+            spacing: s.spacing,
+            obstacles: scene
+                .bodies
+                .iter()
+                .map(|b| (b.name.clone(), b.triangles.clone()))
+                .collect(),
         };
         Solver::new(
             scene,
@@ -215,6 +223,7 @@ impl Solver {
             scratch: Scratch::default(),
             probes: probes::Probes::new(probe_specs),
         };
+        solver.probes.place(&solver.geometry);
         solver.bin_walls();
         solver.collect();
         solver.find_neighbors();

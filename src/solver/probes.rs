@@ -1,6 +1,7 @@
 //! Probes declared in a scenario, evaluated on sampled steps only (their values feed the
 //! summary and the logs, nothing in the step depends on them).
 
+use super::geometry::Geometry;
 use super::state::Particles;
 use crate::neighbors::{CellGrid, rings_for};
 use crate::scenario::Probe;
@@ -14,6 +15,8 @@ const FRONT_MIN_COUNT: u32 = 3;
 #[derive(Clone, Debug, Default)]
 pub struct Probes {
     specs: Vec<Probe>,
+    /// Where each pressure sensor on a face measures: on the discretised face.
+    points: Vec<Option<Vec3A>>,
     bins: Vec<(u32, f32)>,
     values: Vec<f64>,
 }
@@ -45,10 +48,31 @@ impl Probes {
     pub fn new(specs: Vec<Probe>) -> Self {
         let n = specs.len();
         Probes {
+            points: vec![None; specs.len()],
             specs,
             bins: Vec::new(),
             values: vec![0.0; n],
         }
+    }
+
+    /// Put each pressure sensor on a face on the discretised face of the walls (see
+    /// [`Geometry::face_point`]), where the fluid next to the face is.
+    pub fn place(&mut self, geo: &Geometry) {
+        for (k, p) in self.specs.iter().enumerate() {
+            if let Probe::Pressure {
+                at,
+                normal: Some(n),
+                ..
+            } = p
+            {
+                self.points[k] = Some(geo.face_point(Vec3A::from(*at), Vec3A::from(*n)));
+            }
+        }
+    }
+
+    /// Where each probe measures, for the pressure sensors placed on a face.
+    pub fn sensor_points(&self) -> &[Option<Vec3A>] {
+        &self.points
     }
 
     /// The probe specifications.
@@ -62,7 +86,10 @@ impl Probes {
             let v = match self.specs[k].clone() {
                 Probe::SurgeFront { axis, origin, .. } => self.front(inp, axis.index(), origin),
                 Probe::WaterHeight { at, .. } => self.height(inp, at),
-                Probe::Pressure { at, .. } => pressure_at(inp, Vec3A::from(at)),
+                Probe::Pressure { at, normal, .. } => {
+                    let x = self.points[k].unwrap_or(Vec3A::from(at));
+                    pressure_at(inp, x, normal.map(|n| Vec3A::from(n).normalize()))
+                }
                 Probe::Outflow { .. } => inp.outflow as f64,
             };
             self.values[k] = v;
@@ -108,9 +135,20 @@ impl Probes {
                 }
             }
         }
+        // The column must stand on the floor: a splash passing above a dry floor is not a
+        // water height.
+        if !self.bins.iter().take(2).any(|b| b.0 >= FRONT_MIN_COUNT) {
+            return 0.0;
+        }
         contiguous_end(&self.bins, 1).map_or(0.0, |d| (d + 0.5 * dx) as f64)
     }
 }
+
+/// A point reads the ambient pressure (0) when the fluid fills less than this share of its
+/// kernel support (`Σ V_j W(x − x_j) < WET_SHARE`; a point on a flat face under still water
+/// sees about one half): a dry sensor, or one touched by a single droplet, whose lone
+/// particle would otherwise stand for the whole pressure.
+pub const WET_SHARE: f64 = 0.1;
 
 /// Farthest coordinate of the contiguous run of occupied bins that starts at the first
 /// occupied bin, tolerating gaps of up to `max_gap` bins.
@@ -135,16 +173,22 @@ fn contiguous_end(bins: &[(u32, f32)], max_gap: usize) -> Option<f32> {
 /// pressure carried to `x` with the hydrostatic head between them,
 /// `p(x) = Σ (p_j + ρ_j g·(x − x_j)) W_j / Σ W_j` (the wall extrapolation of Adami, Hu &
 /// Adams 2012): exact in still water, also on a wall face, where a plain Shepard average
-/// would give the pressure of the particles above it.
-pub fn pressure_at(inp: &ProbeInput<'_>, x: Vec3A) -> f64 {
+/// would give the pressure of the particles above it. With a face `normal`, only the fluid
+/// on the side it points to counts: a sensor on the top of an obstacle does not see the
+/// water in front of it.
+pub fn pressure_at(inp: &ProbeInput<'_>, x: Vec3A, normal: Option<Vec3A>) -> f64 {
     let p = inp.particles;
     let g = inp.grid;
     let c = g.coords_clamped(x);
     let rings = rings_for(inp.max_cutoff.max(1e-9), g.cell_edge());
     let mut sw = 0.0_f64;
     let mut sp = 0.0_f64;
+    let volume = (inp.spacing as f64).powi(3);
     g.for_each_run(c, rings, |a, b| {
         for j in g.dyn_range(a, b) {
+            if normal.is_some_and(|n| n.dot(p.pos[j] - x) <= 0.0) {
+                continue;
+            }
             let r = (x - p.pos[j]).length();
             let w = match inp.kernel {
                 KernelKind::Cubic => CubicSpline.w(r, p.cutoff[j]),
@@ -155,5 +199,9 @@ pub fn pressure_at(inp: &ProbeInput<'_>, x: Vec3A) -> f64 {
             sp += w * (p.pressure[j] + head) as f64;
         }
     });
-    if sw > 0.0 { sp / sw } else { 0.0 }
+    if sw * volume >= WET_SHARE {
+        sp / sw
+    } else {
+        0.0
+    }
 }

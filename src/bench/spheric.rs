@@ -1,0 +1,598 @@
+//! `sphlab bench spheric`: SPHERIC validation test 2 (Kleefsman et al. 2005), the 3-D dam
+//! break hitting a box, against the experiment's water heights H1–H4 and pressures P1–P8
+//! over 0–6 s, per method and spacing: RMS error (heights as a share of the gauge's measured
+//! range), the first impact's peak and arrival time, and plots of every series.
+//!
+//! Each run's sampled series is kept as CSV beside its metadata, so that `--replot` remakes
+//! the tables and plots of runs that took an hour without running them again.
+
+use super::machine;
+use crate::driver::{self, Control, End, Series};
+use crate::neighbors::Method;
+use crate::report::plot::{self, Line, Panel};
+use crate::report::table::Table;
+use crate::scenario;
+use crate::solver::Solver;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The measured series shipped with sphlab (see its README).
+pub const MEASURED: &str = "tests/data/spheric_test2/measured.dat";
+/// The benchmark's scenario.
+pub const SCENARIO: &str = "scenarios/spheric_dam_obstacle.toml";
+/// The water-height gauges.
+pub const HEIGHTS: [&str; 4] = ["H1", "H2", "H3", "H4"];
+/// The pressure sensors.
+pub const PRESSURES: [&str; 8] = ["P1", "P2", "P3", "P4", "P5", "P6", "P7", "P8"];
+/// The first impact on the box lies in [0, this] s (P1 peaks at 0.415 s in the experiment;
+/// the wave reflected from the far wall returns after 4 s).
+pub const FIRST_IMPACT_END: f64 = 1.0;
+/// A height gauge is reached when the water there first exceeds this (m).
+pub const HEIGHT_ARRIVAL: f64 = 0.02;
+/// Sampling interval of the runs' series (s): the experiment's 1 kHz.
+pub const SAMPLE_INTERVAL: f64 = 0.001;
+
+/// The experiment's series.
+#[derive(Clone, Debug)]
+pub struct Experiment {
+    /// Sample times (s).
+    pub time: Vec<f64>,
+    /// Named series, P1–P8 (Pa) then H1–H4 (m).
+    pub series: Vec<(String, Vec<f64>)>,
+}
+
+impl Experiment {
+    /// Read the measured file.
+    pub fn read(path: &Path) -> Result<Experiment, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            format!(
+                "cannot read the measured series `{}` ({e}); it ships as {MEASURED}",
+                path.display()
+            )
+        })?;
+        Experiment::parse(&text, &path.display().to_string())
+    }
+
+    /// Parse the file's text: a header line, then time, P1–P8, and the height columns, which
+    /// the file labels H1 H2 H3 H4 but which hold H3, H2, H1, H4 (see the data's README).
+    pub fn parse(text: &str, file: &str) -> Result<Experiment, String> {
+        const COLUMNS: [&str; 12] = [
+            "P1", "P2", "P3", "P4", "P5", "P6", "P7", "P8", "H3", "H2", "H1", "H4",
+        ];
+        let mut time = Vec::new();
+        let mut cols: Vec<Vec<f64>> = vec![Vec::new(); COLUMNS.len()];
+        for (k, line) in text.lines().enumerate().skip(1) {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let v: Result<Vec<f64>, _> = line.split_whitespace().map(str::parse).collect();
+            match v {
+                Ok(v) if v.len() == 1 + COLUMNS.len() => {
+                    time.push(v[0]);
+                    for (c, x) in cols.iter_mut().zip(&v[1..]) {
+                        c.push(*x);
+                    }
+                }
+                _ => {
+                    return Err(format!(
+                        "{file}, line {}: expected 13 numbers (time, P1–P8, four heights)",
+                        k + 1
+                    ));
+                }
+            }
+        }
+        if time.len() < 100 {
+            return Err(format!("{file}: too few rows ({})", time.len()));
+        }
+        let mut series: Vec<(String, Vec<f64>)> = COLUMNS
+            .iter()
+            .map(|n| n.to_string())
+            .zip(cols)
+            .collect();
+        series.sort_by(|a, b| a.0.cmp(&b.0));
+        Ok(Experiment { time, series })
+    }
+
+    /// One series by name.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        self.series
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
+    }
+}
+
+/// Linear interpolation of (t, v) at `x` (clamped at the ends).
+fn interp(t: &[f64], v: &[f64], x: f64) -> f64 {
+    let k = t.partition_point(|&s| s < x);
+    if k == 0 {
+        return v[0];
+    }
+    if k >= t.len() {
+        return v[t.len() - 1];
+    }
+    let (t0, t1) = (t[k - 1], t[k]);
+    let w = if t1 > t0 { (x - t0) / (t1 - t0) } else { 0.0 };
+    v[k - 1] + w * (v[k] - v[k - 1])
+}
+
+/// How one simulated series compares with the measured one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Score {
+    /// Probe name.
+    pub probe: String,
+    /// RMS of simulated − measured over the compared interval, at the measured times.
+    pub rms: f64,
+    /// Measured range (max − min) over the interval.
+    pub range: f64,
+    /// Measured peak of the first impact (max over [0, FIRST_IMPACT_END]).
+    pub peak_measured: f64,
+    /// Simulated peak over the same window.
+    pub peak_simulated: f64,
+    /// First time the measured series reaches its threshold (half its first-impact peak for
+    /// a pressure, [`HEIGHT_ARRIVAL`] for a height), if it does.
+    pub arrival_measured: Option<f64>,
+    /// Same for the simulation, with the measured threshold.
+    pub arrival_simulated: Option<f64>,
+}
+
+impl Score {
+    /// RMS as a share of the measured range.
+    pub fn relative_rms(&self) -> f64 {
+        self.rms / self.range.max(1e-300)
+    }
+
+    /// Simulated over measured first-impact peak, minus one.
+    pub fn peak_error(&self) -> f64 {
+        self.peak_simulated / self.peak_measured - 1.0
+    }
+}
+
+/// Compare the simulated series (t, v) with the measured `probe` over [0, end].
+pub fn score(exp: &Experiment, probe: &str, t: &[f64], v: &[f64], end: f64) -> Option<Score> {
+    let m = exp.get(probe)?;
+    if t.len() < 2 {
+        return None;
+    }
+    let end = end.min(*t.last()?);
+    let (mut sq, mut n) = (0.0, 0usize);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (k, &x) in exp.time.iter().enumerate() {
+        if x > end {
+            break;
+        }
+        let d = interp(t, v, x) - m[k];
+        sq += d * d;
+        n += 1;
+        lo = lo.min(m[k]);
+        hi = hi.max(m[k]);
+    }
+    if n == 0 {
+        return None;
+    }
+    let window = |tt: &[f64], vv: &[f64]| {
+        tt.iter()
+            .zip(vv)
+            .filter(|(x, _)| **x <= FIRST_IMPACT_END.min(end))
+            .map(|(_, y)| *y)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let peak_measured = window(&exp.time, m);
+    let peak_simulated = window(t, v);
+    let threshold = if probe.starts_with('H') {
+        HEIGHT_ARRIVAL
+    } else {
+        0.5 * peak_measured
+    };
+    // A height gauge in the reservoir starts wet: no arrival.
+    let arrival = |tt: &[f64], vv: &[f64]| {
+        if vv.first().is_some_and(|&y| y >= threshold) {
+            return None;
+        }
+        tt.iter()
+            .zip(vv)
+            .find(|(x, y)| **x <= end && **y >= threshold)
+            .map(|(x, _)| *x)
+    };
+    Some(Score {
+        probe: probe.to_string(),
+        rms: (sq / n as f64).sqrt(),
+        range: hi - lo,
+        peak_measured,
+        peak_simulated,
+        arrival_measured: arrival(&exp.time, m),
+        arrival_simulated: arrival(t, v),
+    })
+}
+
+/// One run of the benchmark: what ran and its sampled probes.
+#[derive(Clone, Debug)]
+pub struct Run {
+    /// `rcut` or `knn`.
+    pub method: String,
+    /// Particle spacing (m).
+    pub spacing: f32,
+    /// Fluid particles.
+    pub fluid: usize,
+    /// Wall particles (tank and box).
+    pub walls: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time reached (s).
+    pub end: f64,
+    /// Wall-clock time (s).
+    pub wall: f64,
+    /// Why it stopped early, if it did.
+    pub failure: Option<String>,
+    /// Sample times (s).
+    pub time: Vec<f64>,
+    /// The probes' series, by name.
+    pub probes: Vec<(String, Vec<f64>)>,
+}
+
+impl Run {
+    /// Label for legends and file names.
+    pub fn label(&self) -> String {
+        format!("{} dx={}", self.method, self.spacing)
+    }
+
+    fn stem(&self) -> String {
+        format!("run-{}-{}", self.method, self.spacing)
+    }
+
+    fn get(&self, name: &str) -> Option<&[f64]> {
+        self.probes
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
+    }
+
+    /// Write the series (CSV) and the metadata (JSON) to `dir`.
+    pub fn save(&self, dir: &Path) -> Result<(), String> {
+        let mut csv = String::from("time");
+        for (n, _) in &self.probes {
+            csv.push(',');
+            csv.push_str(n);
+        }
+        csv.push('\n');
+        for (k, t) in self.time.iter().enumerate() {
+            csv.push_str(&format!("{t}"));
+            for (_, v) in &self.probes {
+                csv.push_str(&format!(",{}", v[k]));
+            }
+            csv.push('\n');
+        }
+        let meta = serde_json::json!({
+            "method": self.method, "spacing": self.spacing, "fluid": self.fluid,
+            "walls": self.walls, "steps": self.steps, "end": self.end, "wall": self.wall,
+            "failure": self.failure,
+        });
+        let w = |name: String, text: String| {
+            std::fs::write(dir.join(&name), text)
+                .map_err(|e| format!("cannot write {}: {e}", dir.join(&name).display()))
+        };
+        w(format!("{}.csv", self.stem()), csv)?;
+        w(
+            format!("{}.json", self.stem()),
+            serde_json::to_string_pretty(&meta).expect("serialises"),
+        )
+    }
+
+    /// Read a run saved by [`Run::save`] (`json` is its metadata file).
+    pub fn load(json: &Path) -> Result<Run, String> {
+        let bad = |e: String| format!("{}: {e}", json.display());
+        let meta: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(json).map_err(|e| bad(e.to_string()))?,
+        )
+        .map_err(|e| bad(e.to_string()))?;
+        let csv_path = json.with_extension("csv");
+        let csv = std::fs::read_to_string(&csv_path)
+            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        let mut lines = csv.lines();
+        let header: Vec<String> = lines
+            .next()
+            .unwrap_or("")
+            .split(',')
+            .map(String::from)
+            .collect();
+        let mut cols: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
+        for l in lines {
+            for (c, x) in cols.iter_mut().zip(l.split(',')) {
+                c.push(x.parse().map_err(|_| format!("{}: bad number", csv_path.display()))?);
+            }
+        }
+        let time = cols.first().cloned().unwrap_or_default();
+        Ok(Run {
+            method: meta["method"].as_str().unwrap_or("?").to_string(),
+            spacing: meta["spacing"].as_f64().unwrap_or(0.0) as f32,
+            fluid: meta["fluid"].as_u64().unwrap_or(0) as usize,
+            walls: meta["walls"].as_u64().unwrap_or(0) as usize,
+            steps: meta["steps"].as_u64().unwrap_or(0),
+            end: meta["end"].as_f64().unwrap_or(0.0),
+            wall: meta["wall"].as_f64().unwrap_or(0.0),
+            failure: meta["failure"].as_str().map(String::from),
+            time,
+            probes: header.into_iter().skip(1).zip(cols.into_iter().skip(1)).collect(),
+        })
+    }
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// Spacings (m).
+    pub spacings: Vec<f32>,
+    /// Methods.
+    pub methods: Vec<Method>,
+    /// Simulated time (s).
+    pub end: Option<f64>,
+    /// Overrides for every run.
+    pub sets: Vec<String>,
+}
+
+/// Run one method at one spacing to the end (or to a stop signal).
+pub fn run_one(plan: &Plan, method: Method, spacing: f32) -> Result<Run, String> {
+    let mut sets = plan.sets.clone();
+    sets.push(format!("spacing={spacing}"));
+    sets.push(format!("neighbors.method={}", method.name()));
+    sets.push(format!("output.sample_interval={SAMPLE_INTERVAL}"));
+    let s = scenario::load(&plan.scenario, &sets).map_err(|e| e.to_string())?;
+    let mut solver = Solver::from_scenario(&s);
+    let end = plan.end.unwrap_or(s.time.end);
+    let ctl = Control {
+        end: End::Time(end),
+        sample_interval: s.output.sample_interval,
+        stop: crate::signals::stop_flag(),
+    };
+    let mut series = Series::for_solver(&solver);
+    eprintln!(
+        "spheric: {} dx = {spacing} m: {} fluid + {} wall particles, to {end} s",
+        method.name(),
+        solver.particles.n_fluid,
+        solver.particles.n_wall
+    );
+    let placed: Vec<String> = solver
+        .probes
+        .specs()
+        .iter()
+        .zip(solver.probes.sensor_points())
+        .filter_map(|(p, x)| x.map(|x| format!("{} ({:.4}, {:.4}, {:.4})", p.name(), x.x, x.y, x.z)))
+        .collect();
+    if !placed.is_empty() {
+        eprintln!("spheric: sensors on the discretised faces: {}", placed.join(", "));
+    }
+    let t0 = Instant::now();
+    let o = driver::run(&mut solver, &ctl, &mut series, &mut []);
+    let wall = t0.elapsed().as_secs_f64();
+    let failure = o
+        .blew_up
+        .map(|b| b.to_string())
+        .or_else(|| o.interrupted.then(|| "interrupted".to_string()));
+    let probes = s
+        .probes
+        .iter()
+        .filter_map(|p| {
+            series
+                .get(p.name())
+                .map(|v| (p.name().to_string(), v.to_vec()))
+        })
+        .collect();
+    Ok(Run {
+        method: method.name().to_string(),
+        spacing,
+        fluid: solver.particles.n_fluid,
+        walls: solver.particles.n_wall,
+        steps: solver.step,
+        end: solver.time,
+        wall,
+        failure,
+        time: series.time.clone(),
+        probes,
+    })
+}
+
+/// Run the plan (each run saved to `out` as it ends), then write the report.
+pub fn run(plan: &Plan, data: &Path, out: &Path, threads: usize) -> Result<String, String> {
+    let exp = Experiment::read(data)?;
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut runs = Vec::new();
+    for &dx in &plan.spacings {
+        for &m in &plan.methods {
+            let r = run_one(plan, m, dx)?;
+            r.save(out)?;
+            let stopped = r.failure.as_deref() == Some("interrupted");
+            runs.push(r);
+            if stopped {
+                return report(&exp, &runs, out, threads);
+            }
+        }
+    }
+    report(&exp, &runs, out, threads)
+}
+
+/// Remake the report from the runs saved in `out`.
+pub fn replot(data: &Path, out: &Path) -> Result<String, String> {
+    let exp = Experiment::read(data)?;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(out)
+        .map_err(|e| format!("{}: {e}", out.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "json")
+                && p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("run-"))
+        })
+        .collect();
+    files.sort();
+    let mut runs: Vec<Run> = files.iter().map(|f| Run::load(f)).collect::<Result<_, _>>()?;
+    runs.sort_by(|a, b| {
+        b.spacing
+            .total_cmp(&a.spacing)
+            .then_with(|| a.method.cmp(&b.method))
+    });
+    if runs.is_empty() {
+        return Err(format!("no saved runs (run-*.json) in {}", out.display()));
+    }
+    report(&exp, &runs, out, 0)
+}
+
+/// Tables (Markdown and CSV) and plots of the runs against the experiment.
+pub fn report(exp: &Experiment, runs: &[Run], out: &Path, threads: usize) -> Result<String, String> {
+    let mut runs_t = Table::new(&[
+        "method", "dx (m)", "fluid", "walls", "steps", "reached (s)", "wall (s)", "status",
+    ]);
+    let mut heights = Table::new(&[
+        "method", "dx (m)", "H1 RMS", "H2 RMS", "H3 RMS", "H4 RMS", "worst", "arrival H3 (s)",
+        "arrival H2", "arrival H1",
+    ]);
+    let mut press = Table::new(&[
+        "method", "dx (m)", "P1 peak (kPa)", "P1 error", "P1 arrival (s)", "P3 peak", "P5 peak",
+        "P7 peak", "RMS P1–P4 (kPa)", "RMS P5–P8 (kPa)",
+    ]);
+    let f = |x: f64, d: usize| {
+        if x.is_finite() {
+            format!("{x:.d$}")
+        } else {
+            "–".into()
+        }
+    };
+    let opt = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.3}"));
+    let mut measured_row = None;
+    for r in runs {
+        let sc = |p: &str| r.get(p).and_then(|v| score(exp, p, &r.time, v, r.end));
+        runs_t.row(vec![
+            r.method.clone(),
+            format!("{}", r.spacing),
+            r.fluid.to_string(),
+            r.walls.to_string(),
+            r.steps.to_string(),
+            f(r.end, 3),
+            f(r.wall, 0),
+            r.failure.clone().unwrap_or_else(|| "completed".into()),
+        ]);
+        let hs: Vec<Option<Score>> = HEIGHTS.iter().map(|h| sc(h)).collect();
+        let rel = |s: &Option<Score>| s.as_ref().map_or(f64::NAN, Score::relative_rms);
+        let worst = hs.iter().map(rel).fold(f64::NEG_INFINITY, f64::max);
+        let mut row = vec![r.method.clone(), format!("{}", r.spacing)];
+        row.extend(hs.iter().map(|s| format!("{}%", f(100.0 * rel(s), 1))));
+        row.push(format!("{}%", f(100.0 * worst, 1)));
+        for k in [2, 1, 0] {
+            row.push(match &hs[k] {
+                Some(s) => format!(
+                    "{} ({})",
+                    opt(s.arrival_simulated),
+                    opt(s.arrival_measured)
+                ),
+                None => "–".into(),
+            });
+        }
+        heights.row(row);
+        let ps: Vec<Option<Score>> = PRESSURES.iter().map(|p| sc(p)).collect();
+        let peak = |k: usize| ps[k].as_ref().map_or(f64::NAN, |s| s.peak_simulated / 1e3);
+        let rms = |r: std::ops::Range<usize>| {
+            let v: Vec<f64> = ps[r].iter().flatten().map(|s| s.rms * s.rms).collect();
+            (v.iter().sum::<f64>() / v.len().max(1) as f64).sqrt() / 1e3
+        };
+        if measured_row.is_none() && ps[0].is_some() {
+            let m = |k: usize| ps[k].as_ref().map_or(f64::NAN, |s| s.peak_measured / 1e3);
+            measured_row = Some(vec![
+                "measured".into(),
+                "".into(),
+                f(m(0), 1),
+                "".into(),
+                opt(ps[0].as_ref().and_then(|s| s.arrival_measured)),
+                f(m(2), 1),
+                f(m(4), 1),
+                f(m(6), 1),
+                "".into(),
+                "".into(),
+            ]);
+        }
+        press.row(vec![
+            r.method.clone(),
+            format!("{}", r.spacing),
+            f(peak(0), 1),
+            ps[0]
+                .as_ref()
+                .map_or("–".into(), |s| format!("{:+.0}%", 100.0 * s.peak_error())),
+            opt(ps[0].as_ref().and_then(|s| s.arrival_simulated)),
+            f(peak(2), 1),
+            f(peak(4), 1),
+            f(peak(6), 1),
+            f(rms(0..4), 2),
+            f(rms(4..8), 2),
+        ]);
+    }
+    if let Some(m) = measured_row {
+        press.row(m);
+    }
+    for (t, stem) in [(&runs_t, "runs"), (&heights, "heights"), (&press, "pressures")] {
+        t.write(out, &format!("spheric_{stem}"))
+            .map_err(|e| format!("{}: {e}", out.display()))?;
+    }
+    plots(exp, runs, out)?;
+    let mut md = format!(
+        "SPHERIC test 2 (Kleefsman et al. 2005) against the experiment, 0–{:.1} s; {}{}\n\n",
+        runs.iter().map(|r| r.end).fold(0.0, f64::max),
+        machine(),
+        if threads > 0 {
+            format!(", {threads} thread(s)")
+        } else {
+            String::new()
+        }
+    );
+    md.push_str(&runs_t.markdown());
+    md.push_str(
+        "\nWater heights: RMS error over the run as a share of the gauge's measured range; \
+         arrival (first > 2 cm) simulated (measured), s.\n\n",
+    );
+    md.push_str(&heights.markdown());
+    md.push_str(
+        "\nPressures: the first impact's peak over 0–1 s, its error against the measured peak, \
+         the arrival (first reaching half the measured peak), RMS error over the run.\n\n",
+    );
+    md.push_str(&press.markdown());
+    std::fs::write(out.join("spheric.md"), &md).map_err(|e| format!("{}: {e}", out.display()))?;
+    Ok(md)
+}
+
+/// Every gauge and sensor against the experiment: `spheric_heights.png` (H1–H4) and
+/// `spheric_pressures.png` (P1–P8).
+fn plots(exp: &Experiment, runs: &[Run], out: &Path) -> Result<(), String> {
+    let end = runs.iter().map(|r| r.end).fold(0.0, f64::max);
+    let panel = |name: &str, scale: f64, unit: &str| {
+        let mut lines = Vec::new();
+        if let Some(m) = exp.get(name) {
+            lines.push(Line {
+                label: "experiment".into(),
+                points: exp
+                    .time
+                    .iter()
+                    .zip(m)
+                    .filter(|(t, _)| **t <= end)
+                    .map(|(t, v)| (*t, v * scale))
+                    .collect(),
+                markers: false,
+            });
+        }
+        for r in runs {
+            if let Some(v) = r.get(name) {
+                lines.push(Line {
+                    label: r.label(),
+                    points: r.time.iter().zip(v).map(|(t, v)| (*t, v * scale)).collect(),
+                    markers: false,
+                });
+            }
+        }
+        Panel {
+            title: name.to_string(),
+            ylabel: unit.to_string(),
+            lines,
+        }
+    };
+    let hs: Vec<Panel> = HEIGHTS.iter().map(|h| panel(h, 1.0, "water height (m)")).collect();
+    plot::grid(&out.join("spheric_heights.png"), "t (s)", &hs, 2)?;
+    let ps: Vec<Panel> = PRESSURES.iter().map(|p| panel(p, 1e-3, "pressure (kPa)")).collect();
+    plot::grid(&out.join("spheric_pressures.png"), "t (s)", &ps, 2)
+}

@@ -1,0 +1,294 @@
+//! Obstacles: solid bodies inside the tank (boxes, or closed triangle meshes read from STL),
+//! turned into fixed wall particles on the fluid's lattice, as the tank's walls are. A
+//! lattice site belongs to an obstacle when its centre lies inside the body; the sites within
+//! `layers` sites of the body's surface become wall particles (a full kernel support behind
+//! the face, as the tank walls have), the deeper ones are left out. The Adami wall pressure
+//! then treats them like any wall particle.
+
+use super::{Obstacle, Scenario};
+use glam::{Vec3, Vec3A};
+use std::path::Path;
+
+/// One triangle of an obstacle's surface (m).
+pub type Triangle = [Vec3; 3];
+
+/// Which lattice sites an obstacle covers, on a block of the lattice around its bounds.
+#[derive(Clone, Debug)]
+pub struct Solid {
+    /// Lattice index (relative to the tank's first site) of the block's first site.
+    pub origin: [i64; 3],
+    /// Sites of the block along each axis.
+    pub dims: [usize; 3],
+    /// Per site, x fastest: inside the body.
+    pub inside: Vec<bool>,
+}
+
+impl Solid {
+    fn index(&self, i: [i64; 3]) -> Option<usize> {
+        let mut idx = 0usize;
+        for a in (0..3).rev() {
+            let r = i[a] - self.origin[a];
+            if r < 0 || r >= self.dims[a] as i64 {
+                return None;
+            }
+            idx = idx * self.dims[a] + r as usize;
+        }
+        Some(idx)
+    }
+
+    /// Whether lattice site `i` (tank-relative) is inside the body.
+    pub fn contains(&self, i: [i64; 3]) -> bool {
+        self.index(i).is_some_and(|k| self.inside[k])
+    }
+
+    /// Whether site `i` is inside and at least `depth` sites from the surface: every site
+    /// within that Chebyshev distance is inside too.
+    pub fn deeper_than(&self, i: [i64; 3], depth: i64) -> bool {
+        if !self.contains(i) {
+            return false;
+        }
+        for dz in -depth..=depth {
+            for dy in -depth..=depth {
+                for dx in -depth..=depth {
+                    if !self.contains([i[0] + dx, i[1] + dy, i[2] + dz]) {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// The sites at least `depth` sites deep (see [`Solid::deeper_than`]).
+    pub fn eroded(&self, depth: i64) -> Solid {
+        let inside = self.sites().map(|i| self.deeper_than(i, depth)).collect();
+        Solid {
+            origin: self.origin,
+            dims: self.dims,
+            inside,
+        }
+    }
+
+    /// All sites of the block, as tank-relative indices.
+    fn sites(&self) -> impl Iterator<Item = [i64; 3]> + '_ {
+        let [nx, ny, nz] = self.dims.map(|d| d as i64);
+        let o = self.origin;
+        (0..nz).flat_map(move |k| {
+            (0..ny).flat_map(move |j| (0..nx).map(move |i| [o[0] + i, o[1] + j, o[2] + k]))
+        })
+    }
+}
+
+/// An obstacle as the build sees it: its lattice sites and its surface (for the viewer).
+#[derive(Clone, Debug)]
+pub struct Body {
+    /// Name for the viewer (the STL's file stem, or `box k`).
+    pub name: String,
+    /// The lattice sites it covers.
+    pub solid: Solid,
+    /// Its surface.
+    pub triangles: Vec<Triangle>,
+}
+
+/// Read an STL file (binary or ASCII) into triangles, scaled then offset.
+pub fn read_mesh(path: &Path, scale: f32, offset: [f32; 3]) -> Result<Vec<Triangle>, String> {
+    let mut f = std::fs::File::open(path).map_err(|e| {
+        format!(
+            "cannot open the mesh `{}` ({e}); paths are relative to the scenario file's folder",
+            path.display()
+        )
+    })?;
+    let mesh = stl_io::read_stl(&mut f).map_err(|e| {
+        format!(
+            "`{}` is not a readable STL file (binary or ASCII): {e}",
+            path.display()
+        )
+    })?;
+    if mesh.faces.is_empty() {
+        return Err(format!("`{}` holds no triangles", path.display()));
+    }
+    let off = Vec3::from(offset);
+    let v = |k: usize| Vec3::from(mesh.vertices[k].0) * scale + off;
+    let tris: Vec<Triangle> = mesh
+        .faces
+        .iter()
+        .map(|t| [v(t.vertices[0]), v(t.vertices[1]), v(t.vertices[2])])
+        .collect();
+    if tris.iter().flatten().any(|p| !p.is_finite()) {
+        return Err(format!(
+            "`{}` has vertices that are not finite numbers",
+            path.display()
+        ));
+    }
+    Ok(tris)
+}
+
+/// The twelve triangles of a box, outward-facing.
+pub fn box_triangles(min: [f32; 3], max: [f32; 3]) -> Vec<Triangle> {
+    let (a, b) = (Vec3::from(min), Vec3::from(max));
+    let c = |i: u8| {
+        Vec3::new(
+            if i & 1 == 0 { a.x } else { b.x },
+            if i & 2 == 0 { a.y } else { b.y },
+            if i & 4 == 0 { a.z } else { b.z },
+        )
+    };
+    // Each face as two triangles, counter-clockwise seen from outside.
+    const FACES: [[u8; 4]; 6] = [
+        [0, 2, 3, 1], // z-
+        [4, 5, 7, 6], // z+
+        [0, 1, 5, 4], // y-
+        [2, 6, 7, 3], // y+
+        [0, 4, 6, 2], // x-
+        [1, 3, 7, 5], // x+
+    ];
+    FACES
+        .iter()
+        .flat_map(|f| [[c(f[0]), c(f[1]), c(f[2])], [c(f[0]), c(f[2]), c(f[3])]])
+        .collect()
+}
+
+/// The bodies of a (validated) scenario on its lattice: site `(i, j, k)` has its centre at
+/// `tank_min + (i + ½, j + ½, k + ½)·dx`.
+pub fn bodies(s: &Scenario, tank_min: Vec3A) -> Result<Vec<Body>, String> {
+    let dx = s.spacing;
+    let mut out = Vec::with_capacity(s.obstacles.len());
+    for (k, o) in s.obstacles.iter().enumerate() {
+        let (name, triangles, solid) = match o {
+            Obstacle::Box { min, max } => {
+                let tris = box_triangles(*min, *max);
+                let solid = lattice_block(&tris, tank_min, dx, |p| {
+                    (0..3).all(|a| p[a] > min[a] && p[a] < max[a])
+                });
+                (format!("box {k}"), tris, solid)
+            }
+            Obstacle::Mesh {
+                file,
+                scale,
+                offset,
+            } => {
+                let tris = read_mesh(file, *scale, *offset)?;
+                let solid = voxelize(&tris, tank_min, dx);
+                let name = file
+                    .file_stem()
+                    .map_or_else(|| format!("mesh {k}"), |n| n.to_string_lossy().into_owned());
+                (name, tris, solid)
+            }
+        };
+        out.push(Body {
+            name,
+            solid,
+            triangles,
+        });
+    }
+    Ok(out)
+}
+
+/// The lattice block around the triangles' bounds, sites marked by `inside`.
+fn lattice_block(
+    tris: &[Triangle],
+    tank_min: Vec3A,
+    dx: f32,
+    inside: impl Fn(Vec3A) -> bool,
+) -> Solid {
+    let mut s = empty_block(tris, tank_min, dx);
+    let sites: Vec<[i64; 3]> = s.sites().collect();
+    for (k, i) in sites.into_iter().enumerate() {
+        s.inside[k] = inside(site_centre(i, tank_min, dx));
+    }
+    s
+}
+
+fn site_centre(i: [i64; 3], tank_min: Vec3A, dx: f32) -> Vec3A {
+    tank_min + (Vec3A::new(i[0] as f32, i[1] as f32, i[2] as f32) + 0.5) * dx
+}
+
+/// An all-outside block covering the triangles' bounds with one site to spare.
+fn empty_block(tris: &[Triangle], tank_min: Vec3A, dx: f32) -> Solid {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for p in tris.iter().flatten() {
+        lo = lo.min(*p);
+        hi = hi.max(*p);
+    }
+    let t = Vec3::from(tank_min);
+    let first = ((lo - t) / dx - 0.5).floor().as_i64vec3() - 1;
+    let last = ((hi - t) / dx - 0.5).ceil().as_i64vec3() + 1;
+    let dims = (last - first + 1).max(glam::I64Vec3::ONE);
+    let dims = [dims.x as usize, dims.y as usize, dims.z as usize];
+    Solid {
+        origin: first.to_array(),
+        dims,
+        inside: vec![false; dims[0] * dims[1] * dims[2]],
+    }
+}
+
+/// Sites inside a closed mesh, by the parity of a vertical ray's crossings: each column of
+/// sites collects the heights where its vertical line crosses a triangle, and a site is
+/// inside when an odd number of them lie below its centre.
+pub fn voxelize(tris: &[Triangle], tank_min: Vec3A, dx: f32) -> Solid {
+    let mut s = empty_block(tris, tank_min, dx);
+    let [nx, ny, nz] = s.dims;
+    let o = s.origin;
+    let mut columns: Vec<Vec<f32>> = vec![Vec::new(); nx * ny];
+    // A tiny, irrational shift keeps the lines off shared edges and vertices of the mesh,
+    // which a lattice-aligned mesh (a box) would otherwise hit exactly.
+    let shift = glam::Vec2::new(1.3e-4, 0.7e-4) * std::f32::consts::SQRT_2 * dx;
+    for t in tris {
+        let (lo, hi) = (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]));
+        let col = |v: f32, a: usize| ((v - tank_min[a]) / dx - 0.5) as f64;
+        let i0 = (col(lo.x, 0).floor() as i64 - o[0]).max(0);
+        let i1 = (col(hi.x, 0).ceil() as i64 - o[0]).min(nx as i64 - 1);
+        let j0 = (col(lo.y, 1).floor() as i64 - o[1]).max(0);
+        let j1 = (col(hi.y, 1).ceil() as i64 - o[1]).min(ny as i64 - 1);
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let c = site_centre([o[0] + i, o[1] + j, 0], tank_min, dx);
+                let q = glam::Vec2::new(c.x, c.y) + shift;
+                if let Some(z) = vertical_crossing(t, q) {
+                    columns[j as usize * nx + i as usize].push(z);
+                }
+            }
+        }
+    }
+    for j in 0..ny {
+        for i in 0..nx {
+            let zs = &mut columns[j * nx + i];
+            if zs.is_empty() {
+                continue;
+            }
+            zs.sort_by(f32::total_cmp);
+            for k in 0..nz {
+                let zc = site_centre([0, 0, o[2] + k as i64], tank_min, dx).z;
+                let below = zs.partition_point(|&z| z < zc);
+                s.inside[(k * ny + j) * nx + i] = below % 2 == 1;
+            }
+        }
+    }
+    s
+}
+
+/// Height at which the vertical line through `q` crosses triangle `t`, if it does.
+fn vertical_crossing(t: &Triangle, q: glam::Vec2) -> Option<f32> {
+    let p = |v: Vec3| glam::Vec2::new(v.x, v.y);
+    let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+    let area = (b - a).perp_dot(c - a);
+    if area.abs() < 1e-20 {
+        return None; // a vertical triangle: the line grazes it
+    }
+    let w0 = (b - q).perp_dot(c - q) / area;
+    let w1 = (c - q).perp_dot(a - q) / area;
+    let w2 = 1.0 - w0 - w1;
+    if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+        return None;
+    }
+    Some(w0 * t[0].z + w1 * t[1].z + w2 * t[2].z)
+}
+
+/// The sites of `solid` that become wall particles: inside, within `layers` sites of the
+/// surface.
+pub fn wall_sites(solid: &Solid, layers: usize) -> impl Iterator<Item = [i64; 3]> + '_ {
+    let l = layers as i64;
+    solid
+        .sites()
+        .filter(move |&i| solid.contains(i) && !solid.deeper_than(i, l))
+}
