@@ -37,6 +37,61 @@ pub trait Observer {
     fn finished(&mut self, _solver: &mut Solver, _outcome: &Outcome) {}
 }
 
+/// When an observer that writes frames (the Rerun logger, the VTK series) writes one: at the
+/// start, then every `every` steps (if `every > 0`) or every `1/fps` simulated seconds, and at
+/// the end of the run.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameClock {
+    every: u64,
+    fps: f64,
+    next_time: f64,
+    last_step: Option<u64>,
+}
+
+impl FrameClock {
+    /// A frame every `every` steps, or `fps` frames per simulated second when `every == 0`.
+    pub fn new(every: u64, fps: f64) -> FrameClock {
+        FrameClock {
+            every,
+            fps,
+            next_time: f64::NEG_INFINITY,
+            last_step: None,
+        }
+    }
+
+    /// Whether a frame is due after this step.
+    pub fn due(&self, solver: &Solver) -> bool {
+        if self.every > 0 {
+            solver.step.is_multiple_of(self.every)
+        } else {
+            solver.time >= self.next_time - 1e-12
+        }
+    }
+
+    /// Whether the last frame was written at this step (the end's frame is then skipped).
+    pub fn written_at(&self, step: u64) -> bool {
+        self.last_step == Some(step)
+    }
+
+    /// Note a frame written now, and schedule the next.
+    pub fn wrote(&mut self, solver: &Solver) {
+        self.last_step = Some(solver.step);
+        if self.every > 0 {
+            return;
+        }
+        let dt = if self.fps > 0.0 { 1.0 / self.fps } else { 0.0 };
+        self.next_time = if self.next_time.is_finite() && dt > 0.0 {
+            let mut t = self.next_time;
+            while t <= solver.time + 1e-12 {
+                t += dt;
+            }
+            t
+        } else {
+            solver.time + dt
+        };
+    }
+}
+
 /// Sampled time series of a run: built-in statistics and the scenario's probes.
 #[derive(Clone, Debug, Default)]
 pub struct Series {

@@ -22,3 +22,4 @@ pub mod solver;
 pub mod sph;
 #[cfg(feature = "viewer")]
 pub mod ui;
+pub mod vtk;

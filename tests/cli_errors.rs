@@ -300,3 +300,48 @@ fn out_of_range_parameters_name_their_range() {
         &["`fluid.speed_of_sound`", "> 0"],
     );
 }
+
+#[test]
+fn bad_obstacles_name_the_key_and_the_fix() {
+    bad_file(
+        "missing_mesh.toml",
+        |g| format!("{g}[[obstacles]]\nkind = \"mesh\"\nfile = \"nowhere.stl\"\n"),
+        &[
+            "obstacles.0.file",
+            "nowhere.stl",
+            "relative to the scenario file",
+        ],
+    );
+    bad_file(
+        "not_stl.toml",
+        |g| format!("{g}[[obstacles]]\nkind = \"mesh\"\nfile = \"not_stl.toml\"\n"),
+        &["obstacles.0.file", "not a readable STL"],
+    );
+    bad_file(
+        "box_outside.toml",
+        |g| {
+            format!(
+                "{g}[[obstacles]]\nkind = \"box\"\nmin = [1.0, 1.0, 0.0]\nmax = [1.2, 1.2, 0.1]\n"
+            )
+        },
+        &["obstacles.0", "outside the tank"],
+    );
+    bad_file(
+        "thin_box.toml",
+        |g| {
+            format!(
+                "{g}[[obstacles]]\nkind = \"box\"\nmin = [0.1, 0.0, 0.0]\nmax = [0.105, 0.2, 0.1]\n"
+            )
+        },
+        &["obstacles.0", "thinner than the lattice"],
+    );
+    bad_file(
+        "flat_sensor.toml",
+        |g| {
+            format!(
+                "{g}[[probes]]\nkind = \"pressure\"\nname = \"p\"\nat = [0.1, 0.1, 0.0]\nnormal = [0.0, 0.0, 0.0]\n"
+            )
+        },
+        &["probes.0.normal", "non-zero"],
+    );
+}

@@ -71,6 +71,8 @@ fn stop_a_recorded_run(signal: &str, file: &Path, summary: &Path) -> (Option<i32
         .arg(summary)
         .arg("--save")
         .arg(file)
+        .arg("--vtk")
+        .arg(file.with_extension("vtk"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -118,15 +120,33 @@ fn every_stop_signal_leaves_a_valid_recording_and_summary() {
             err.contains("interrupted at step") && err.contains(&format!("by SIG{signal}")),
             "SIG{signal}: {err}"
         );
-        assert!(out.contains("phase"), "SIG{signal}: the phase table is printed: {out}");
+        assert!(
+            out.contains("phase"),
+            "SIG{signal}: the phase table is printed: {out}"
+        );
         verify(&file);
         let json: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
         assert_eq!(json["outcome"]["interrupted"], true, "SIG{signal}");
         assert_eq!(json["outcome"]["stopped_by"], format!("SIG{signal}"));
         assert!(json["steps"].as_u64().unwrap() > 0);
+        // The ParaView index lists only complete frames.
+        let dir = file.with_extension("vtk");
+        let pvd = std::fs::read_to_string(dir.join("dam_break.pvd")).unwrap();
+        let listed: Vec<&str> = pvd
+            .lines()
+            .filter_map(|l| l.split("file=\"").nth(1))
+            .map(|r| r.trim_end_matches("\"/>"))
+            .collect();
+        assert!(listed.len() > 2, "SIG{signal}: {pvd}");
+        for f in listed {
+            assert!(dir.join(f).is_file(), "SIG{signal}: {f} listed but missing");
+        }
         // Without a terminal the run prints progress lines instead of a bar.
-        assert!(err.contains("% done"), "SIG{signal}: no progress line in {err}");
+        assert!(
+            err.contains("% done"),
+            "SIG{signal}: no progress line in {err}"
+        );
     }
 }
 

@@ -84,11 +84,8 @@ impl Experiment {
         if time.len() < 100 {
             return Err(format!("{file}: too few rows ({})", time.len()));
         }
-        let mut series: Vec<(String, Vec<f64>)> = COLUMNS
-            .iter()
-            .map(|n| n.to_string())
-            .zip(cols)
-            .collect();
+        let mut series: Vec<(String, Vec<f64>)> =
+            COLUMNS.iter().map(|n| n.to_string()).zip(cols).collect();
         series.sort_by(|a, b| a.0.cmp(&b.0));
         Ok(Experiment { time, series })
     }
@@ -281,10 +278,9 @@ impl Run {
     /// Read a run saved by [`Run::save`] (`json` is its metadata file).
     pub fn load(json: &Path) -> Result<Run, String> {
         let bad = |e: String| format!("{}: {e}", json.display());
-        let meta: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(json).map_err(|e| bad(e.to_string()))?,
-        )
-        .map_err(|e| bad(e.to_string()))?;
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(json).map_err(|e| bad(e.to_string()))?)
+                .map_err(|e| bad(e.to_string()))?;
         let csv_path = json.with_extension("csv");
         let csv = std::fs::read_to_string(&csv_path)
             .map_err(|e| format!("{}: {e}", csv_path.display()))?;
@@ -298,7 +294,10 @@ impl Run {
         let mut cols: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
         for l in lines {
             for (c, x) in cols.iter_mut().zip(l.split(',')) {
-                c.push(x.parse().map_err(|_| format!("{}: bad number", csv_path.display()))?);
+                c.push(
+                    x.parse()
+                        .map_err(|_| format!("{}: bad number", csv_path.display()))?,
+                );
             }
         }
         let time = cols.first().cloned().unwrap_or_default();
@@ -312,7 +311,11 @@ impl Run {
             wall: meta["wall"].as_f64().unwrap_or(0.0),
             failure: meta["failure"].as_str().map(String::from),
             time,
-            probes: header.into_iter().skip(1).zip(cols.into_iter().skip(1)).collect(),
+            probes: header
+                .into_iter()
+                .skip(1)
+                .zip(cols.into_iter().skip(1))
+                .collect(),
         })
     }
 }
@@ -358,10 +361,15 @@ pub fn run_one(plan: &Plan, method: Method, spacing: f32) -> Result<Run, String>
         .specs()
         .iter()
         .zip(solver.probes.sensor_points())
-        .filter_map(|(p, x)| x.map(|x| format!("{} ({:.4}, {:.4}, {:.4})", p.name(), x.x, x.y, x.z)))
+        .filter_map(|(p, x)| {
+            x.map(|x| format!("{} ({:.4}, {:.4}, {:.4})", p.name(), x.x, x.y, x.z))
+        })
         .collect();
     if !placed.is_empty() {
-        eprintln!("spheric: sensors on the discretised faces: {}", placed.join(", "));
+        eprintln!(
+            "spheric: sensors on the discretised faces: {}",
+            placed.join(", ")
+        );
     }
     let t0 = Instant::now();
     let o = driver::run(&mut solver, &ctl, &mut series, &mut []);
@@ -425,7 +433,10 @@ pub fn replot(data: &Path, out: &Path) -> Result<String, String> {
         })
         .collect();
     files.sort();
-    let mut runs: Vec<Run> = files.iter().map(|f| Run::load(f)).collect::<Result<_, _>>()?;
+    let mut runs: Vec<Run> = files
+        .iter()
+        .map(|f| Run::load(f))
+        .collect::<Result<_, _>>()?;
     runs.sort_by(|a, b| {
         b.spacing
             .total_cmp(&a.spacing)
@@ -438,17 +449,45 @@ pub fn replot(data: &Path, out: &Path) -> Result<String, String> {
 }
 
 /// Tables (Markdown and CSV) and plots of the runs against the experiment.
-pub fn report(exp: &Experiment, runs: &[Run], out: &Path, threads: usize) -> Result<String, String> {
+pub fn report(
+    exp: &Experiment,
+    runs: &[Run],
+    out: &Path,
+    threads: usize,
+) -> Result<String, String> {
     let mut runs_t = Table::new(&[
-        "method", "dx (m)", "fluid", "walls", "steps", "reached (s)", "wall (s)", "status",
+        "method",
+        "dx (m)",
+        "fluid",
+        "walls",
+        "steps",
+        "reached (s)",
+        "wall (s)",
+        "status",
     ]);
     let mut heights = Table::new(&[
-        "method", "dx (m)", "H1 RMS", "H2 RMS", "H3 RMS", "H4 RMS", "worst", "arrival H3 (s)",
-        "arrival H2", "arrival H1",
+        "method",
+        "dx (m)",
+        "H1 RMS",
+        "H2 RMS",
+        "H3 RMS",
+        "H4 RMS",
+        "worst",
+        "arrival H3 (s)",
+        "arrival H2",
+        "arrival H1",
     ]);
     let mut press = Table::new(&[
-        "method", "dx (m)", "P1 peak (kPa)", "P1 error", "P1 arrival (s)", "P3 peak", "P5 peak",
-        "P7 peak", "RMS P1–P4 (kPa)", "RMS P5–P8 (kPa)",
+        "method",
+        "dx (m)",
+        "P1 peak (kPa)",
+        "P1 error",
+        "P1 arrival (s)",
+        "P3 peak",
+        "P5 peak",
+        "P7 peak",
+        "RMS P1–P4 (kPa)",
+        "RMS P5–P8 (kPa)",
     ]);
     let f = |x: f64, d: usize| {
         if x.is_finite() {
@@ -479,11 +518,7 @@ pub fn report(exp: &Experiment, runs: &[Run], out: &Path, threads: usize) -> Res
         row.push(format!("{}%", f(100.0 * worst, 1)));
         for k in [2, 1, 0] {
             row.push(match &hs[k] {
-                Some(s) => format!(
-                    "{} ({})",
-                    opt(s.arrival_simulated),
-                    opt(s.arrival_measured)
-                ),
+                Some(s) => format!("{} ({})", opt(s.arrival_simulated), opt(s.arrival_measured)),
                 None => "–".into(),
             });
         }
@@ -527,7 +562,11 @@ pub fn report(exp: &Experiment, runs: &[Run], out: &Path, threads: usize) -> Res
     if let Some(m) = measured_row {
         press.row(m);
     }
-    for (t, stem) in [(&runs_t, "runs"), (&heights, "heights"), (&press, "pressures")] {
+    for (t, stem) in [
+        (&runs_t, "runs"),
+        (&heights, "heights"),
+        (&press, "pressures"),
+    ] {
         t.write(out, &format!("spheric_{stem}"))
             .map_err(|e| format!("{}: {e}", out.display()))?;
     }
@@ -591,8 +630,14 @@ fn plots(exp: &Experiment, runs: &[Run], out: &Path) -> Result<(), String> {
             lines,
         }
     };
-    let hs: Vec<Panel> = HEIGHTS.iter().map(|h| panel(h, 1.0, "water height (m)")).collect();
+    let hs: Vec<Panel> = HEIGHTS
+        .iter()
+        .map(|h| panel(h, 1.0, "water height (m)"))
+        .collect();
     plot::grid(&out.join("spheric_heights.png"), "t (s)", &hs, 2)?;
-    let ps: Vec<Panel> = PRESSURES.iter().map(|p| panel(p, 1e-3, "pressure (kPa)")).collect();
+    let ps: Vec<Panel> = PRESSURES
+        .iter()
+        .map(|p| panel(p, 1e-3, "pressure (kPa)"))
+        .collect();
     plot::grid(&out.join("spheric_pressures.png"), "t (s)", &ps, 2)
 }

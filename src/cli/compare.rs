@@ -3,10 +3,10 @@
 
 use super::run::{check_memory, check_solver, print_phase_table};
 use super::{EXIT_BLEW_UP, LogArgs, SolverArgs, bad_input, summary};
-use crate::signals;
 use crate::driver::{self, Control, Lane, Series};
 use crate::logging::{self, RerunLogger};
 use crate::scenario::{self, Scenario};
+use crate::signals;
 use crate::solver::Solver;
 use clap::Args;
 use std::time::Instant;

@@ -202,6 +202,11 @@ pub struct RunArgs {
     /// Where and how to log.
     #[command(flatten)]
     pub log: LogArgs,
+    /// Also write the fluid as a ParaView time series into this folder: DIR/<scenario>.pvd
+    /// indexing one VTU file per frame (the --log-every / --log-fps cadence), and the walls in
+    /// DIR/<scenario>_walls.vtu.
+    #[arg(long, value_name = "DIR")]
+    pub vtk: Option<PathBuf>,
 }
 
 /// When a run ends, on how many threads, and where its summary goes (`run` and `compare`).

@@ -147,6 +147,7 @@ fn record(args: PanelArgs, path: PathBuf) -> i32 {
         },
         quiet: false,
         log,
+        vtk: None,
     };
     super::run::run(run)
 }

@@ -1,14 +1,14 @@
 //! `sphlab run`: a headless run with a progress bar, a phase table and a JSON summary.
 
 use super::{EXIT_BLEW_UP, RunArgs, SolverArgs, bad_input, summary};
-use crate::signals;
 use crate::driver::{self, Control, End, Series};
 use crate::logging::{self, RerunLogger};
 use crate::scenario::{self, Scenario};
+use crate::signals;
 use crate::solver::Solver;
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::Path;
 use std::io::IsTerminal;
+use std::path::Path;
 use std::time::Instant;
 
 /// Bytes a particle needs, measured on the dam break (particles, lists, grid, scratch).
@@ -122,7 +122,10 @@ pub fn print_phase_table(solver: &Solver) {
     let total = solver.totals.total().max(1e-300);
     out!(
         "{:<14} {:>10} {:>12} {:>7}",
-        "phase", "total s", "ms/step", "share"
+        "phase",
+        "total s",
+        "ms/step",
+        "share"
     );
     for (ph, t) in solver.totals.iter() {
         out!(
@@ -192,17 +195,40 @@ pub fn run(args: RunArgs) -> i32 {
             Ok(None) => None,
             Err(e) => return bad_input(e),
         };
+        let mut vtk = match &args.vtk {
+            Some(dir) => {
+                let opts = args.log.check().unwrap_or_default();
+                match crate::vtk::VtkSeries::create(dir, &scenario.name, opts.every, opts.fps) {
+                    Ok(v) => Some(v),
+                    Err(e) => return bad_input(e),
+                }
+            }
+            None => None,
+        };
         let mut series = Series::for_solver(&solver);
         let mut bar = Progress::new(end, args.quiet);
         let start = Instant::now();
-        let outcome = match logger.as_mut() {
-            Some(l) => driver::run(&mut solver, &ctl, &mut series, &mut [&mut bar, l]),
-            None => driver::run(&mut solver, &ctl, &mut series, &mut [&mut bar]),
+        let outcome = {
+            let mut observers: Vec<&mut dyn driver::Observer> = vec![&mut bar];
+            if let Some(l) = logger.as_mut() {
+                observers.push(l);
+            }
+            if let Some(v) = vtk.as_mut() {
+                observers.push(v);
+            }
+            driver::run(&mut solver, &ctl, &mut series, &mut observers)
         };
         let wall = start.elapsed().as_secs_f64();
         bar.finish();
         // Dropping the last handle of the stream writes the .rrd footer.
         drop(logger);
+        if let Some(v) = &vtk {
+            err!(
+                "ParaView series: {} frame(s), open {}",
+                v.frames(),
+                v.index_path().display()
+            );
+        }
         // The summary before anything is printed: after SIGHUP the terminal may be gone.
         if let Some(path) = &args.control.summary {
             let json = summary::summary(&scenario, &mut solver, &series, &outcome, wall, threads);
@@ -232,6 +258,10 @@ pub fn run(args: RunArgs) -> i32 {
         if let Some(b) = &outcome.blew_up {
             err!("error: {b}");
             return EXIT_BLEW_UP;
+        }
+        if let Some(e) = vtk.as_ref().and_then(|v| v.error()) {
+            err!("error: the ParaView series is incomplete: {e}");
+            return 1;
         }
         if outcome.interrupted {
             err!(
@@ -302,7 +332,11 @@ impl driver::Observer for Progress {
             if last.elapsed().as_secs_f64() >= PROGRESS_LINE_EVERY {
                 *last = Instant::now();
                 let el = start.elapsed().as_secs_f64();
-                let eta = if done > 0.0 { el * (1.0 - done) / done } else { 0.0 };
+                let eta = if done > 0.0 {
+                    el * (1.0 - done) / done
+                } else {
+                    0.0
+                };
                 err!(
                     "sphlab: step {} t = {:.4} s, {:.1}% done, {:.0} s elapsed, about {:.0} s to go",
                     s.step,
@@ -314,7 +348,8 @@ impl driver::Observer for Progress {
             }
             return;
         }
-        self.bar.set_position((done * self.bar.length().unwrap_or(1000) as f64) as u64);
+        self.bar
+            .set_position((done * self.bar.length().unwrap_or(1000) as f64) as u64);
         let ke = s.stats().kinetic_energy;
         self.bar
             .set_message(format!("step {} t={:.3}s KE={ke:.3e}J", s.step, s.time));

@@ -29,7 +29,7 @@ pub use blueprint::{blueprint_compare, blueprint_single, blueprint_zero_energy, 
 pub use sinks::{SinkOptions, check_save_path, default_recording_path, open_stream};
 
 use crate::analysis::zero_energy;
-use crate::driver::{Observer, Outcome};
+use crate::driver::{FrameClock, Observer, Outcome};
 use crate::neighbors::Method;
 use crate::solver::{PHASE_NAMES, Phase, PhaseTimes, Solver, stats::neighbor_count};
 use rerun::external::arrow::array::{ArrayRef, Float32Array, UInt32Array};
@@ -85,8 +85,7 @@ pub struct RerunLogger {
     rec: RecordingStream,
     run: String,
     opts: LogOptions,
-    next_frame_time: f64,
-    last_frame_step: Option<u64>,
+    clock: FrameClock,
     phase_sum: PhaseTimes,
     phase_steps: u64,
     last_retired: usize,
@@ -112,8 +111,7 @@ impl RerunLogger {
             rec,
             run: run.into().trim_matches('/').to_string(),
             opts,
-            next_frame_time: f64::NEG_INFINITY,
-            last_frame_step: None,
+            clock: FrameClock::new(opts.every, opts.fps),
             phase_sum: PhaseTimes::default(),
             phase_steps: 0,
             last_retired: 0,
@@ -242,7 +240,9 @@ impl RerunLogger {
                 .with_triangle_indices(idx)
                 .with_vertex_normals(normals)
                 .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(190, 150, 90, 160));
-            let r = self.rec.log_static(self.path(&format!("obstacles/{k}")), &mesh);
+            let r = self
+                .rec
+                .log_static(self.path(&format!("obstacles/{k}")), &mesh);
             self.check(r);
         }
 
@@ -444,34 +444,7 @@ impl RerunLogger {
             self.last_retired = solver.retired;
             self.log_event(solver, &text, level::INFO);
         }
-        self.last_frame_step = Some(solver.step);
-    }
-
-    fn frame_due(&self, solver: &Solver) -> bool {
-        if self.opts.every > 0 {
-            solver.step.is_multiple_of(self.opts.every)
-        } else {
-            solver.time >= self.next_frame_time - 1e-12
-        }
-    }
-
-    fn advance_frame_time(&mut self, solver: &Solver) {
-        if self.opts.every == 0 {
-            let dt = if self.opts.fps > 0.0 {
-                1.0 / self.opts.fps
-            } else {
-                0.0
-            };
-            self.next_frame_time = if self.next_frame_time.is_finite() {
-                let mut t = self.next_frame_time;
-                while t <= solver.time + 1e-12 && dt > 0.0 {
-                    t += dt;
-                }
-                if dt == 0.0 { solver.time } else { t }
-            } else {
-                solver.time + dt
-            };
-        }
+        self.clock.wrote(solver);
     }
 }
 
@@ -489,21 +462,18 @@ impl Observer for RerunLogger {
             level::INFO,
         );
         self.log_frame(solver);
-        self.next_frame_time = f64::NEG_INFINITY;
-        self.advance_frame_time(solver);
     }
 
     fn stepped(&mut self, solver: &mut Solver, _sampled: bool) {
         self.phase_sum += solver.phases;
         self.phase_steps += 1;
-        if self.frame_due(solver) {
+        if self.clock.due(solver) {
             self.log_frame(solver);
-            self.advance_frame_time(solver);
         }
     }
 
     fn finished(&mut self, solver: &mut Solver, outcome: &Outcome) {
-        if self.last_frame_step != Some(solver.step) {
+        if !self.clock.written_at(solver.step) {
             self.log_frame(solver);
         }
         if let Some(b) = &outcome.blew_up {

@@ -238,7 +238,10 @@ fn obstacles(s: &Scenario) -> Check {
                 offset,
             } => {
                 if !(scale.is_finite() && *scale > 0.0) {
-                    return fail(&format!("{key}.scale"), format!("must be > 0 (got {scale})"));
+                    return fail(
+                        &format!("{key}.scale"),
+                        format!("must be > 0 (got {scale})"),
+                    );
                 }
                 finite3(&format!("{key}.offset"), *offset)?;
                 let tris = super::obstacles::read_mesh(file, *scale, *offset)

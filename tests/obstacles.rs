@@ -1,0 +1,348 @@
+//! Obstacles: boxes and STL meshes become the same wall particles, fluid does not leak into
+//! or through them, a pressure sensor on an obstacle's face reads the hydrostatic pressure in
+//! still water, and the SPHERIC test 2 scene reproduces the experiment's arrival times.
+
+use glam::Vec3A;
+use sphlab::bench::spheric::{self, Experiment};
+use sphlab::driver::{self, Control, End, Series};
+use sphlab::scenario::{self, Scenario};
+use sphlab::solver::Solver;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+fn run(solver: &mut Solver, end: End, sample: f64) -> (driver::Outcome, Series) {
+    let ctl = Control {
+        end,
+        sample_interval: sample,
+        stop: Arc::new(AtomicBool::new(false)),
+    };
+    let mut series = Series::for_solver(solver);
+    let outcome = driver::run(solver, &ctl, &mut series, &mut []);
+    (outcome, series)
+}
+
+/// A 20 × 10 × 15 cm tank at 1 cm; water fills x < 0.08 up to 10 cm.
+const TANK: &str = r#"
+name = "obstacle"
+spacing = 0.01
+[tank]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.1, 0.15]
+[fluid]
+speed_of_sound = 20.0
+alpha = 0.05
+[[blocks]]
+min = [0.0, 0.0, 0.0]
+max = [0.08, 0.1, 0.1]
+[time]
+end = 1.0
+"#;
+
+fn with(extra: &str, sets: &[&str]) -> Scenario {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    scenario::load::from_str(&format!("{TANK}{extra}"), "obstacle.toml", &sets).unwrap()
+}
+
+const BOX: &str = r#"
+[[obstacles]]
+kind = "box"
+min = [0.12, 0.03, 0.0]
+max = [0.16, 0.07, 0.05]
+"#;
+
+/// The box's 12 triangles as an ASCII STL.
+fn ascii_stl(min: [f32; 3], max: [f32; 3]) -> String {
+    let mut s = String::from("solid box\n");
+    for t in scenario::obstacles::box_triangles(min, max) {
+        let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
+        s.push_str(&format!(
+            "facet normal {} {} {}\n outer loop\n",
+            n.x, n.y, n.z
+        ));
+        for v in t {
+            s.push_str(&format!("  vertex {} {} {}\n", v.x, v.y, v.z));
+        }
+        s.push_str(" endloop\nendfacet\n");
+    }
+    s.push_str("endsolid box\n");
+    s
+}
+
+fn binary_stl(path: &Path, min: [f32; 3], max: [f32; 3]) {
+    let tris: Vec<stl_io::Triangle> = scenario::obstacles::box_triangles(min, max)
+        .into_iter()
+        .map(|t| {
+            let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
+            stl_io::Triangle {
+                normal: stl_io::Normal::new(n.to_array()),
+                vertices: t.map(|v| stl_io::Vertex::new(v.to_array())),
+            }
+        })
+        .collect();
+    let mut f = std::fs::File::create(path).unwrap();
+    stl_io::write_stl(&mut f, tris.iter()).unwrap();
+}
+
+fn sorted_walls(s: &Scenario) -> Vec<[i64; 3]> {
+    let scene = scenario::build::build(s);
+    let mut w: Vec<[i64; 3]> = scene
+        .wall_pos
+        .iter()
+        .map(|p| (*p / s.spacing).floor().as_i64vec3().to_array())
+        .collect();
+    w.sort();
+    w
+}
+
+#[test]
+fn a_box_and_the_same_box_from_stl_give_the_same_particles() {
+    let plain = with("", &[]);
+    let boxed = with(BOX, &[]);
+    let scene_plain = scenario::build::build(&plain);
+    let scene_box = scenario::build::build(&boxed);
+    // 4 × 4 × 5 sites in the box, all within the wall layers of so small a body.
+    assert_eq!(
+        scene_box.wall_pos.len() - scene_plain.wall_pos.len(),
+        4 * 4 * 5
+    );
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("box.stl"),
+        ascii_stl([0.12, 0.03, 0.0], [0.16, 0.07, 0.05]),
+    )
+    .unwrap();
+    // In millimetres, offset: scale and offset applied.
+    binary_stl(
+        &dir.path().join("box_mm.stl"),
+        [20.0, 30.0, 0.0],
+        [60.0, 70.0, 50.0],
+    );
+    let scen = dir.path().join("s.toml");
+    for mesh in [
+        "file = \"box.stl\"".to_string(),
+        "file = \"box_mm.stl\"\nscale = 0.001\noffset = [0.1, 0.0, 0.0]".to_string(),
+    ] {
+        std::fs::write(
+            &scen,
+            format!("{TANK}\n[[obstacles]]\nkind = \"mesh\"\n{mesh}\n"),
+        )
+        .unwrap();
+        // The mesh path is relative to the scenario file's folder, not to the current one.
+        let meshed = scenario::load(&scen, &[]).unwrap();
+        assert_eq!(
+            sorted_walls(&meshed),
+            sorted_walls(&boxed),
+            "mesh obstacle `{mesh}`"
+        );
+        assert_eq!(
+            scenario::build::build(&meshed).bodies[0].triangles.len(),
+            12
+        );
+    }
+    // No fluid where the obstacle is: a block over the box loses the box's sites.
+    let over = with(BOX, &["blocks.0.max=[0.2, 0.1, 0.1]"]);
+    let full = with("", &["blocks.0.max=[0.2, 0.1, 0.1]"]);
+    assert_eq!(
+        scenario::build::build(&full).fluid_pos.len()
+            - scenario::build::build(&over).fluid_pos.len(),
+        4 * 4 * 5
+    );
+}
+
+#[test]
+fn a_thick_sphere_from_stl_keeps_only_its_wall_layers() {
+    // An icosphere-like closed mesh (a UV sphere) of radius 4.5 cm at 5 mm: the sites inside
+    // the sphere follow its volume, and only the layers near its surface become walls.
+    let (r, c) = (0.045_f32, glam::Vec3::new(0.1, 0.05, 0.06));
+    let (nu, nv) = (48, 24);
+    let p = |i: usize, j: usize| {
+        let th = std::f32::consts::PI * j as f32 / nv as f32;
+        let ph = 2.0 * std::f32::consts::PI * i as f32 / nu as f32;
+        c + r * glam::Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos())
+    };
+    let mut tris = Vec::new();
+    for j in 0..nv {
+        for i in 0..nu {
+            let (a, b, cc, d) = (p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1));
+            if j > 0 {
+                tris.push([a, cc, b]);
+            }
+            if j + 1 < nv {
+                tris.push([a, d, cc]);
+            }
+        }
+    }
+    let dx = 0.005;
+    let solid = scenario::obstacles::voxelize(&tris, Vec3A::ZERO, dx);
+    let inside = solid.inside.iter().filter(|&&b| b).count() as f64;
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * (r as f64).powi(3) / (dx as f64).powi(3);
+    assert!(
+        (inside / volume - 1.0).abs() < 0.05,
+        "{inside} sites inside, the volume holds {volume:.0}"
+    );
+    let walls = scenario::obstacles::wall_sites(&solid, 2).count() as f64;
+    assert!(walls < 0.75 * inside, "{walls} of {inside} sites kept");
+    assert!(walls > 0.3 * inside, "{walls} of {inside} sites kept");
+}
+
+/// Fluid particles inside the box, deeper than half a spacing.
+fn inside_box(s: &Solver, min: [f32; 3], max: [f32; 3], margin: f32) -> usize {
+    let (lo, hi) = (
+        Vec3A::from(min) + Vec3A::splat(margin),
+        Vec3A::from(max) - Vec3A::splat(margin),
+    );
+    s.particles.pos[..s.particles.n_active]
+        .iter()
+        .filter(|p| p.cmpgt(lo).all() && p.cmplt(hi).all())
+        .count()
+}
+
+#[test]
+fn a_dam_break_on_a_box_does_not_leak_into_it() {
+    for method in ["rcut", "knn"] {
+        let s = with(BOX, &[&format!("neighbors.method={method}")]);
+        let mut solver = Solver::from_scenario(&s);
+        let (o, _) = run(&mut solver, End::Time(0.5), 0.01);
+        assert!(o.completed, "{method}: {o:?}");
+        assert_eq!(solver.escaped, 0, "{method}: particles leaked");
+        assert_eq!(
+            solver.particles.n_active, solver.particles.n_fluid,
+            "{method}"
+        );
+        assert_eq!(
+            inside_box(&solver, [0.12, 0.03, 0.0], [0.16, 0.07, 0.05], 0.005),
+            0,
+            "{method}: fluid inside the box"
+        );
+        // The surge has reached the box and beyond: it is an obstacle, not a wall.
+        let beyond = solver.particles.pos[..solver.particles.n_active]
+            .iter()
+            .filter(|p| p.x > 0.16)
+            .count();
+        assert!(
+            beyond > 20,
+            "{method}: only {beyond} particles passed the box"
+        );
+    }
+}
+
+#[test]
+fn a_dividing_plate_holds_the_water_back() {
+    // A full-height plate 2 spacings thick across the tank: no particle reaches the far side.
+    let plate = r#"
+[[obstacles]]
+kind = "box"
+min = [0.1, -0.01, 0.0]
+max = [0.12, 0.11, 0.16]
+"#;
+    for method in ["rcut", "knn"] {
+        let s = with(
+            plate,
+            &[&format!("neighbors.method={method}"), "tank.lid=true"],
+        );
+        let mut solver = Solver::from_scenario(&s);
+        let (o, _) = run(&mut solver, End::Time(0.6), 0.01);
+        assert!(o.completed, "{method}: {o:?}");
+        let far = solver.particles.pos[..solver.particles.n_active]
+            .iter()
+            .filter(|p| p.x > 0.1)
+            .count();
+        assert_eq!(far, 0, "{method}: {far} particles got through the plate");
+        assert_eq!(solver.escaped, 0, "{method}");
+    }
+}
+
+#[test]
+fn a_sensor_on_an_obstacle_face_reads_the_hydrostatic_pressure() {
+    // Still water 10 cm deep over a box 5 cm tall; sensors on its side and top faces.
+    let sensors = r#"
+[[probes]]
+kind = "pressure"
+name = "side"
+at = [0.16, 0.05, 0.025]
+normal = [1.0, 0.0, 0.0]
+[[probes]]
+kind = "pressure"
+name = "top"
+at = [0.14, 0.05, 0.05]
+normal = [0.0, 0.0, 1.0]
+"#;
+    let s = with(
+        &format!("{BOX}{sensors}"),
+        &["blocks.0.max=[0.2, 0.1, 0.1]", "fluid.alpha=0.1"],
+    );
+    let mut solver = Solver::from_scenario(&s);
+    let (o, series) = run(&mut solver, End::Time(0.8), 0.01);
+    assert!(o.completed, "{o:?}");
+    // The faces as the lattice has them: the side face at x = 0.16, the top at z = 0.05.
+    let pts = solver.probes.sensor_points();
+    assert!((pts[0].unwrap().x - 0.16).abs() < 1e-3, "{:?}", pts[0]);
+    assert!((pts[1].unwrap().z - 0.05).abs() < 1e-3, "{:?}", pts[1]);
+    let late = |name: &str| {
+        let v = series.get(name).unwrap();
+        let t = &series.time;
+        let w: Vec<f64> = v
+            .iter()
+            .zip(t)
+            .filter(|(_, t)| **t > 0.5)
+            .map(|(v, _)| *v)
+            .collect();
+        w.iter().sum::<f64>() / w.len() as f64
+    };
+    let g = 9.81;
+    for (name, z) in [("side", 0.025), ("top", 0.05)] {
+        let exact = 1000.0 * g * (0.1 - z);
+        let got = late(name);
+        assert!(
+            (got / exact - 1.0).abs() < 0.1,
+            "{name}: {got:.1} Pa, hydrostatic {exact:.1} Pa"
+        );
+    }
+}
+
+#[test]
+fn the_measured_series_is_read_with_its_height_columns_relabelled() {
+    let e = Experiment::read(Path::new(spheric::MEASURED)).unwrap();
+    assert_eq!(e.time.len(), 7395);
+    // The file's third height column is H1 (behind the box, reached last): dry until 0.9 s.
+    let first = |name: &str| {
+        let v = e.get(name).unwrap();
+        e.time[v.iter().position(|&h| h > spheric::HEIGHT_ARRIVAL).unwrap()]
+    };
+    assert!((first("H3") - 0.218).abs() < 0.005);
+    assert!((first("H2") - 0.368).abs() < 0.005);
+    assert!((first("H1") - 0.920).abs() < 0.005);
+    assert!(e.get("H4").unwrap()[0] > 0.5);
+}
+
+/// The SPHERIC scene at its default (coarse) spacing to 0.45 s, both methods: the surge
+/// reaches H3 and H2 and the box's first sensor within 30 ms of the experiment.
+#[test]
+fn spheric_test2_arrival_times_match_the_experiment() {
+    let e = Experiment::read(Path::new(spheric::MEASURED)).unwrap();
+    for method in ["rcut", "knn"] {
+        let s = scenario::load(
+            Path::new(spheric::SCENARIO),
+            &[
+                format!("neighbors.method={method}"),
+                format!("output.sample_interval={}", spheric::SAMPLE_INTERVAL),
+            ],
+        )
+        .unwrap();
+        let mut solver = Solver::from_scenario(&s);
+        let (o, series) = run(&mut solver, End::Time(0.45), spheric::SAMPLE_INTERVAL);
+        assert!(o.completed, "{method}: {o:?}");
+        assert_eq!(solver.escaped, 0, "{method}: leaks");
+        for (probe, measured) in [("H3", 0.218), ("H2", 0.368), ("P1", 0.400)] {
+            let sc =
+                spheric::score(&e, probe, &series.time, series.get(probe).unwrap(), 0.45).unwrap();
+            assert!((sc.arrival_measured.unwrap() - measured).abs() < 0.005);
+            let got = sc.arrival_simulated.unwrap_or(f64::NAN);
+            assert!(
+                (got - measured).abs() < 0.03,
+                "{method} {probe}: arrival {got:.3} s, measured {measured:.3} s"
+            );
+        }
+    }
+}
