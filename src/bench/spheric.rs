@@ -29,6 +29,10 @@ pub const PRESSURES: [&str; 8] = ["P1", "P2", "P3", "P4", "P5", "P6", "P7", "P8"
 pub const FIRST_IMPACT_END: f64 = 1.0;
 /// A height gauge is reached when the water there first exceeds this (m).
 pub const HEIGHT_ARRIVAL: f64 = 0.02;
+/// Window of the centred moving average applied alike to both series for the smoothed peak
+/// (s): what remains of the peak once the acoustic ringing of a weakly compressible impact,
+/// a few milliseconds long, is averaged out.
+pub const SMOOTHING: f64 = 0.01;
 /// Sampling interval of the runs' series (s): the experiment's 1 kHz.
 pub const SAMPLE_INTERVAL: f64 = 0.001;
 
@@ -113,6 +117,22 @@ fn interp(t: &[f64], v: &[f64], x: f64) -> f64 {
     v[k - 1] + w * (v[k] - v[k - 1])
 }
 
+/// Centred moving average of (t, v) over `width` seconds.
+pub fn moving_average(t: &[f64], v: &[f64], width: f64) -> Vec<f64> {
+    let mut prefix = Vec::with_capacity(v.len() + 1);
+    prefix.push(0.0);
+    for x in v {
+        prefix.push(prefix.last().unwrap() + x);
+    }
+    t.iter()
+        .map(|&x| {
+            let a = t.partition_point(|&s| s < x - 0.5 * width);
+            let b = t.partition_point(|&s| s <= x + 0.5 * width);
+            (prefix[b] - prefix[a]) / (b - a).max(1) as f64
+        })
+        .collect()
+}
+
 /// How one simulated series compares with the measured one.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Score {
@@ -126,6 +146,10 @@ pub struct Score {
     pub peak_measured: f64,
     /// Simulated peak over the same window.
     pub peak_simulated: f64,
+    /// Measured peak over the window after a [`SMOOTHING`] moving average.
+    pub peak_measured_smoothed: f64,
+    /// Simulated peak after the same moving average.
+    pub peak_simulated_smoothed: f64,
     /// First time the measured series reaches its threshold (half its first-impact peak for
     /// a pressure, [`HEIGHT_ARRIVAL`] for a height), if it does.
     pub arrival_measured: Option<f64>,
@@ -176,6 +200,8 @@ pub fn score(exp: &Experiment, probe: &str, t: &[f64], v: &[f64], end: f64) -> O
     };
     let peak_measured = window(&exp.time, m);
     let peak_simulated = window(t, v);
+    let peak_measured_smoothed = window(&exp.time, &moving_average(&exp.time, m, SMOOTHING));
+    let peak_simulated_smoothed = window(t, &moving_average(t, v, SMOOTHING));
     let threshold = if probe.starts_with('H') {
         HEIGHT_ARRIVAL
     } else {
@@ -197,6 +223,8 @@ pub fn score(exp: &Experiment, probe: &str, t: &[f64], v: &[f64], end: f64) -> O
         range: hi - lo,
         peak_measured,
         peak_simulated,
+        peak_measured_smoothed,
+        peak_simulated_smoothed,
         arrival_measured: arrival(&exp.time, m),
         arrival_simulated: arrival(t, v),
     })
@@ -482,6 +510,8 @@ pub fn report(
         "dx (m)",
         "P1 peak (kPa)",
         "P1 error",
+        "P1 10 ms peak",
+        "P1 10 ms error",
         "P1 arrival (s)",
         "P3 peak",
         "P5 peak",
@@ -536,6 +566,13 @@ pub fn report(
                 "".into(),
                 f(m(0), 1),
                 "".into(),
+                f(
+                    ps[0]
+                        .as_ref()
+                        .map_or(f64::NAN, |s| s.peak_measured_smoothed / 1e3),
+                    1,
+                ),
+                "".into(),
                 opt(ps[0].as_ref().and_then(|s| s.arrival_measured)),
                 f(m(2), 1),
                 f(m(4), 1),
@@ -551,6 +588,18 @@ pub fn report(
             ps[0]
                 .as_ref()
                 .map_or("–".into(), |s| format!("{:+.0}%", 100.0 * s.peak_error())),
+            f(
+                ps[0]
+                    .as_ref()
+                    .map_or(f64::NAN, |s| s.peak_simulated_smoothed / 1e3),
+                1,
+            ),
+            ps[0].as_ref().map_or("–".into(), |s| {
+                format!(
+                    "{:+.0}%",
+                    100.0 * (s.peak_simulated_smoothed / s.peak_measured_smoothed - 1.0)
+                )
+            }),
             opt(ps[0].as_ref().and_then(|s| s.arrival_simulated)),
             f(peak(2), 1),
             f(peak(4), 1),
@@ -588,8 +637,9 @@ pub fn report(
     );
     md.push_str(&heights.markdown());
     md.push_str(
-        "\nPressures: the first impact's peak over 0–1 s, its error against the measured peak, \
-         the arrival (first reaching half the measured peak), RMS error over the run.\n\n",
+        "\nPressures: the first impact's peak over 0–1 s and its error against the measured \
+         peak, raw (1 ms samples) and after a 10 ms centred moving average of both series; the \
+         arrival (first reaching half the measured peak); the RMS error over the run.\n\n",
     );
     md.push_str(&press.markdown());
     std::fs::write(out.join("spheric.md"), &md).map_err(|e| format!("{}: {e}", out.display()))?;

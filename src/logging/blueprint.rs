@@ -1,7 +1,7 @@
 //! Viewer layouts for one run or two runs side by side.
 //!
 //! Entity layout of a run `<run>` (see [`super::RerunLogger`]): `<run>/particles`,
-//! `<run>/walls`, `<run>/cutoff` (points coloured by cut-off radius, with the scalar children
+//! `<run>/walls`, `<run>/obstacles/<k>` (meshes), `<run>/cutoff` (points coloured by cut-off radius, with the scalar children
 //! `<run>/cutoff/{mean,min,max}`), `<run>/pressure_oscillation`, `<run>/energy/*`,
 //! `<run>/timing/*`, `<run>/neighbors/*`, `<run>/density/*`, `<run>/dt`, `<run>/knn/*`,
 //! `<run>/probes/*`, `<run>/pressure_noise`, `<run>/events`.
@@ -18,6 +18,7 @@ fn fluid_view(run: &str) -> Spatial3DView {
         .with_contents([
             "+ $origin/particles".to_string(),
             "+ $origin/walls".to_string(),
+            "+ $origin/obstacles/**".to_string(),
         ])
 }
 
@@ -27,6 +28,7 @@ fn cutoff_view(run: &str) -> Spatial3DView {
         .with_contents([
             "+ $origin/cutoff".to_string(),
             "+ $origin/walls".to_string(),
+            "+ $origin/obstacles/**".to_string(),
         ])
 }
 
@@ -36,6 +38,7 @@ fn noise_view(run: &str) -> Spatial3DView {
         .with_contents([
             "+ $origin/pressure_oscillation".to_string(),
             "+ $origin/walls".to_string(),
+            "+ $origin/obstacles/**".to_string(),
         ])
 }
 
@@ -77,8 +80,12 @@ pub fn blueprint_single(run: &str) -> Blueprint {
         stats_tabs(&[run]),
     ]);
     let events = TextLogView::new("events").with_origin(format!("/{run}/events"));
+    // Live, the view follows the newest frame; a finished recording opens at its end.
     Blueprint::new(
         Vertical::new([top.into(), plots.into(), events.into()]).with_row_shares([3.0, 2.0, 0.7]),
+    )
+    .with_time_panel(
+        TimePanel::new().with_play_state(rerun::blueprint::components::PlayState::Following),
     )
 }
 

@@ -13,6 +13,7 @@
 //! | `<run>/particles` | `Points3D` coloured by density (cool-warm over `density_range`), radius ½·dx, plus per-point `density`, `pressure`, `neighbors`, `cutoff` values (`AnyValues`, shown on hover/selection) | every frame |
 //! | `<run>/cutoff` | `Points3D` coloured by cut-off radius (viridis over [0.8, 1.6]·rcut) | positions every frame; per-point colours every frame in knn mode, one colour logged once per rcut value in rcut mode, where the radius is constant |
 //! | `<run>/walls` | `Points3D`, grey, radius 0.12·dx; the wall layer facing the fluid, inside the computational box, every k-th one above [`MAX_WALL_POINTS`] | static, once |
+//! | `<run>/obstacles/<k>` | `Mesh3D`, the obstacle's surface (a box's 12 triangles or the STL), half transparent | static, once |
 //! | `<run>/pressure_oscillation` | `Points3D` coloured by `z_i` (see [`crate::analysis::zero_energy`]) over [0, 1] | every frame |
 //! | `<run>/energy/kinetic`, `<run>/timing/<phase>` (ms per step, averaged over the steps since the previous frame), `<run>/neighbors/{mean,min,max}`, `<run>/cutoff/{mean,min,max}`, `<run>/density/{min,max}`, `<run>/dt`, `<run>/knn/{fewer_than_n,beyond_cell}`, `<run>/probes/<name>`, `<run>/pressure_noise` | `Scalars` (named by a static `SeriesLines`) | every frame |
 //! | `<run>/events` | `TextLog` | blow-up, retirements, end of the run, [`RerunLogger::log_event`] |
