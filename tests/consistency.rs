@@ -2,28 +2,18 @@
 //! lattice; the walls' viscous condition; the initial densities rebuilt when the constants
 //! change before the first step; the floor pressure of the still tank over time.
 
+mod support;
+use support::run;
+
 use glam::Vec3A;
-use sphlab::driver::{self, Control, End, Series};
+use sphlab::driver::End;
 use sphlab::scenario::{self, Scenario};
 use sphlab::solver::Solver;
 use sphlab::sph::DensityDiffusion;
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 fn load(file: &str, overrides: &[String]) -> Scenario {
     scenario::load(Path::new(file), overrides).expect("scenario loads")
-}
-
-fn run(solver: &mut Solver, end: End, sample: f64) -> (driver::Outcome, Series) {
-    let ctl = Control {
-        end,
-        sample_interval: sample,
-        stop: Arc::new(AtomicBool::new(false)),
-    };
-    let mut series = Series::for_solver(solver);
-    let outcome = driver::run(solver, &ctl, &mut series, &mut []);
-    (outcome, series)
 }
 
 /// The continuity rate of the still, hydrostatic initial state (velocities are zero, so it

@@ -2,25 +2,15 @@
 //! or through them, a pressure sensor on an obstacle's face reads the hydrostatic pressure in
 //! still water, and the SPHERIC test 2 scene reproduces the experiment's arrival times.
 
+mod support;
+use support::run;
+
 use glam::Vec3A;
 use sphlab::bench::spheric::{self, Experiment};
-use sphlab::driver::{self, Control, End, Series};
+use sphlab::driver::End;
 use sphlab::scenario::{self, Scenario};
 use sphlab::solver::Solver;
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
-
-fn run(solver: &mut Solver, end: End, sample: f64) -> (driver::Outcome, Series) {
-    let ctl = Control {
-        end,
-        sample_interval: sample,
-        stop: Arc::new(AtomicBool::new(false)),
-    };
-    let mut series = Series::for_solver(solver);
-    let outcome = driver::run(solver, &ctl, &mut series, &mut []);
-    (outcome, series)
-}
 
 /// A 20 × 10 × 15 cm tank at 1 cm; water fills x < 0.08 up to 10 cm.
 const TANK: &str = r#"

@@ -1,28 +1,18 @@
 //! Physics checks at coarse resolution: momentum conservation, hydrostatic pressure,
 //! a stable dam break with no leaks, determinism.
 
+mod support;
+use support::run;
+
 use glam::Vec3A;
-use sphlab::driver::{self, Control, End, Series};
+use sphlab::driver::End;
 use sphlab::scenario;
 use sphlab::solver::Solver;
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 fn load(file: &str, overrides: &[&str]) -> scenario::Scenario {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     scenario::load(Path::new(file), &o).expect("scenario loads")
-}
-
-fn run(solver: &mut Solver, end: End, sample: f64) -> (driver::Outcome, Series) {
-    let ctl = Control {
-        end,
-        sample_interval: sample,
-        stop: Arc::new(AtomicBool::new(false)),
-    };
-    let mut series = Series::for_solver(solver);
-    let outcome = driver::run(solver, &ctl, &mut series, &mut []);
-    (outcome, series)
 }
 
 const BLOB: &str = r#"
