@@ -6,10 +6,11 @@ use sphlab::scenario::{self, build::estimate_particles};
 use sphlab::solver::Solver;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
-const SHIPPED: [&str; 3] = [
+const SHIPPED: [&str; 4] = [
     include_str!("../scenarios/dam_break.toml"),
     include_str!("../scenarios/side_gap.toml"),
     include_str!("../scenarios/hydrostatic.toml"),
+    include_str!("../scenarios/spheric_dam_obstacle.toml"),
 ];
 
 const NUMBERS: [&str; 12] = [
@@ -121,7 +122,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
 
     #[test]
-    fn mutated_scenarios_never_panic(which in 0usize..3, kinds in prop::collection::vec((any::<u8>(), any::<u64>()), 1..4)) {
+    fn mutated_scenarios_never_panic(which in 0usize..4, kinds in prop::collection::vec((any::<u8>(), any::<u64>()), 1..4)) {
         let mut text = SHIPPED[which].to_string();
         for (k, s) in kinds {
             text = mutate(&text, k, s);

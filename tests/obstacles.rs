@@ -164,7 +164,13 @@ fn a_thick_sphere_from_stl_keeps_only_its_wall_layers() {
         }
     }
     let dx = 0.005;
-    let solid = scenario::obstacles::voxelize(&tris, Vec3A::ZERO, dx);
+    let lattice = scenario::obstacles::Lattice {
+        origin: Vec3A::ZERO,
+        dx,
+        lo: Vec3A::ZERO,
+        hi: Vec3A::splat(0.2),
+    };
+    let solid = scenario::obstacles::voxelize(&tris, &lattice);
     let inside = solid.inside.iter().filter(|&&b| b).count() as f64;
     let volume = 4.0 / 3.0 * std::f64::consts::PI * (r as f64).powi(3) / (dx as f64).powi(3);
     assert!(

@@ -85,7 +85,33 @@ pub fn build(s: &Scenario) -> Scene {
     let l = layers as i64;
     // The obstacles were read once by validation; a mesh file that vanished since is said
     // and left out rather than stopping the run.
-    let bodies = obstacles::bodies(s, tmin).unwrap_or_else(|e| {
+    let lattice = if s.tank.walls {
+        // Above an open tank, up to the top of the domain.
+        let mut hi = tmax;
+        if !s.tank.lid {
+            hi.z = s
+                .domain
+                .map_or(tmax.z + 0.5 * (tmax.z - tmin.z), |d| d.max[2].max(tmax.z));
+        }
+        obstacles::Lattice {
+            origin: tmin,
+            dx,
+            lo: tmin,
+            hi,
+        }
+    } else {
+        let d = s.domain.unwrap_or(super::BoxSpec {
+            min: s.tank.min,
+            max: s.tank.max,
+        });
+        obstacles::Lattice {
+            origin: tmin,
+            dx,
+            lo: Vec3A::from(d.min),
+            hi: Vec3A::from(d.max),
+        }
+    };
+    let bodies = obstacles::bodies(s, &lattice).unwrap_or_else(|e| {
         eprintln!("warning: {e}; the scene is built without its obstacles");
         Vec::new()
     });
@@ -157,7 +183,8 @@ pub fn build(s: &Scenario) -> Scene {
     let mut solid_taken = HashSet::new();
     for b in &bodies {
         for i in obstacles::wall_sites(&b.solid, layers) {
-            let in_tank = (0..3).all(|a| i[a] >= 0 && i[a] < n[a]) || !s.tank.walls;
+            let in_tank = (0..3).all(|a| i[a] >= 0 && (i[a] < n[a] || (a == 2 && !s.tank.lid)))
+                || !s.tank.walls;
             if in_tank && solid_taken.insert(i) {
                 wall_pos.push(at(i[0], i[1], i[2]));
             }

@@ -79,6 +79,22 @@ impl Solid {
     }
 }
 
+/// The fluid's lattice, and the region obstacles are sampled in.
+#[derive(Clone, Copy, Debug)]
+pub struct Lattice {
+    /// The first site's lower corner (the tank's lower corner): site `(i, j, k)` is centred at
+    /// `origin + (i + ½, j + ½, k + ½)·dx`.
+    pub origin: Vec3A,
+    /// Spacing (m).
+    pub dx: f32,
+    /// Obstacles are sampled within this box only (the tank's interior, where the tank's
+    /// walls do not already stand, or the domain of a scene without walls): a body that
+    /// reaches far beyond costs nothing.
+    pub lo: Vec3A,
+    /// Upper corner of that box.
+    pub hi: Vec3A,
+}
+
 /// An obstacle as the build sees it: its lattice sites and its surface (for the viewer).
 #[derive(Clone, Debug)]
 pub struct Body {
@@ -148,16 +164,14 @@ pub fn box_triangles(min: [f32; 3], max: [f32; 3]) -> Vec<Triangle> {
         .collect()
 }
 
-/// The bodies of a (validated) scenario on its lattice: site `(i, j, k)` has its centre at
-/// `tank_min + (i + ½, j + ½, k + ½)·dx`.
-pub fn bodies(s: &Scenario, tank_min: Vec3A) -> Result<Vec<Body>, String> {
-    let dx = s.spacing;
+/// The bodies of a (validated) scenario on its lattice.
+pub fn bodies(s: &Scenario, lattice: &Lattice) -> Result<Vec<Body>, String> {
     let mut out = Vec::with_capacity(s.obstacles.len());
     for (k, o) in s.obstacles.iter().enumerate() {
         let (name, triangles, solid) = match o {
             Obstacle::Box { min, max } => {
                 let tris = box_triangles(*min, *max);
-                let solid = lattice_block(&tris, tank_min, dx, |p| {
+                let solid = lattice_block(&tris, lattice, |p| {
                     (0..3).all(|a| p[a] > min[a] && p[a] < max[a])
                 });
                 (format!("box {k}"), tris, solid)
@@ -168,7 +182,7 @@ pub fn bodies(s: &Scenario, tank_min: Vec3A) -> Result<Vec<Body>, String> {
                 offset,
             } => {
                 let tris = read_mesh(file, *scale, *offset)?;
-                let solid = voxelize(&tris, tank_min, dx);
+                let solid = voxelize(&tris, lattice);
                 let name = file
                     .file_stem()
                     .map_or_else(|| format!("mesh {k}"), |n| n.to_string_lossy().into_owned());
@@ -185,16 +199,11 @@ pub fn bodies(s: &Scenario, tank_min: Vec3A) -> Result<Vec<Body>, String> {
 }
 
 /// The lattice block around the triangles' bounds, sites marked by `inside`.
-fn lattice_block(
-    tris: &[Triangle],
-    tank_min: Vec3A,
-    dx: f32,
-    inside: impl Fn(Vec3A) -> bool,
-) -> Solid {
-    let mut s = empty_block(tris, tank_min, dx);
+fn lattice_block(tris: &[Triangle], lattice: &Lattice, inside: impl Fn(Vec3A) -> bool) -> Solid {
+    let mut s = empty_block(tris, lattice);
     let sites: Vec<[i64; 3]> = s.sites().collect();
     for (k, i) in sites.into_iter().enumerate() {
-        s.inside[k] = inside(site_centre(i, tank_min, dx));
+        s.inside[k] = inside(site_centre(i, lattice.origin, lattice.dx));
     }
     s
 }
@@ -203,14 +212,20 @@ fn site_centre(i: [i64; 3], tank_min: Vec3A, dx: f32) -> Vec3A {
     tank_min + (Vec3A::new(i[0] as f32, i[1] as f32, i[2] as f32) + 0.5) * dx
 }
 
-/// An all-outside block covering the triangles' bounds with one site to spare.
-fn empty_block(tris: &[Triangle], tank_min: Vec3A, dx: f32) -> Solid {
+/// An all-outside block covering the triangles' bounds with one site to spare, clipped to
+/// the lattice's sampled box.
+fn empty_block(tris: &[Triangle], lattice: &Lattice) -> Solid {
     let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
     for p in tris.iter().flatten() {
         lo = lo.min(*p);
         hi = hi.max(*p);
     }
-    let t = Vec3::from(tank_min);
+    let (lo, hi) = (
+        lo.max(Vec3::from(lattice.lo)),
+        hi.min(Vec3::from(lattice.hi)).max(lo.max(Vec3::from(lattice.lo))),
+    );
+    let dx = lattice.dx;
+    let t = Vec3::from(lattice.origin);
     let first = ((lo - t) / dx - 0.5).floor().as_i64vec3() - 1;
     let last = ((hi - t) / dx - 0.5).ceil().as_i64vec3() + 1;
     let dims = (last - first + 1).max(glam::I64Vec3::ONE);
@@ -225,8 +240,9 @@ fn empty_block(tris: &[Triangle], tank_min: Vec3A, dx: f32) -> Solid {
 /// Sites inside a closed mesh, by the parity of a vertical ray's crossings: each column of
 /// sites collects the heights where its vertical line crosses a triangle, and a site is
 /// inside when an odd number of them lie below its centre.
-pub fn voxelize(tris: &[Triangle], tank_min: Vec3A, dx: f32) -> Solid {
-    let mut s = empty_block(tris, tank_min, dx);
+pub fn voxelize(tris: &[Triangle], lattice: &Lattice) -> Solid {
+    let (tank_min, dx) = (lattice.origin, lattice.dx);
+    let mut s = empty_block(tris, lattice);
     let [nx, ny, nz] = s.dims;
     let o = s.origin;
     let mut columns: Vec<Vec<f32>> = vec![Vec::new(); nx * ny];
