@@ -342,3 +342,17 @@ fn spheric_test2_arrival_times_match_the_experiment() {
         }
     }
 }
+
+/// The shipped STL example loads from its scenario's folder and stands in the channel.
+#[test]
+fn the_shipped_stl_scene_builds_its_cylinder() {
+    let s = scenario::load(Path::new("scenarios/dam_break_cylinder.toml"), &[]).unwrap();
+    let plain = scenario::load(Path::new("scenarios/dam_break.toml"), &[]).unwrap();
+    let scene = scenario::build::build(&s);
+    let extra = scene.wall_pos.len() - scenario::build::build(&plain).wall_pos.len();
+    // A 24 mm × 80 mm cylinder at 3.57 mm: about π·3.36²·22.4 ≈ 790 sites, all near its
+    // surface.
+    assert!((600..1000).contains(&extra), "{extra} wall particles for the cylinder");
+    assert_eq!(scene.bodies[0].name, "cylinder");
+    assert_eq!(scene.bodies[0].triangles.len(), 128);
+}
