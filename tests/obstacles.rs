@@ -352,7 +352,10 @@ fn the_shipped_stl_scene_builds_its_cylinder() {
     let extra = scene.wall_pos.len() - scenario::build::build(&plain).wall_pos.len();
     // A 24 mm × 80 mm cylinder at 3.57 mm: about π·3.36²·22.4 ≈ 790 sites, all near its
     // surface.
-    assert!((600..1000).contains(&extra), "{extra} wall particles for the cylinder");
+    assert!(
+        (600..1000).contains(&extra),
+        "{extra} wall particles for the cylinder"
+    );
     assert_eq!(scene.bodies[0].name, "cylinder");
     assert_eq!(scene.bodies[0].triangles.len(), 128);
 }

@@ -121,7 +121,15 @@ fn spheric(a: SphericArgs) -> i32 {
         Err(e) => return bad_input(e),
     };
     let threads = pool.current_num_threads();
-    done(pool.install(|| spheric::run(&plan, &a.data, &a.out, threads)))
+    let code = done(pool.install(|| spheric::run(&plan, &a.data, &a.out, threads)));
+    // A stop signal ends the plan after saving the run it stopped and the report so far.
+    match crate::signals::received() {
+        Some((name, c)) if code == 0 => {
+            eprintln!("stopped by {name}: the report covers the runs up to that point");
+            c
+        }
+        _ => code,
+    }
 }
 
 /// Arguments of `sphlab bench zero-energy`.

@@ -222,7 +222,8 @@ fn empty_block(tris: &[Triangle], lattice: &Lattice) -> Solid {
     }
     let (lo, hi) = (
         lo.max(Vec3::from(lattice.lo)),
-        hi.min(Vec3::from(lattice.hi)).max(lo.max(Vec3::from(lattice.lo))),
+        hi.min(Vec3::from(lattice.hi))
+            .max(lo.max(Vec3::from(lattice.lo))),
     );
     let dx = lattice.dx;
     let t = Vec3::from(lattice.origin);
