@@ -96,25 +96,25 @@ pub fn check_series(pvd: &Path, n: Option<usize>) -> usize {
     frames.len()
 }
 
+/// `sphlab run scenarios/hydrostatic.toml --headless EXTRA… --vtk DIR`.
+fn run_with_vtk(extra: &[&str], dir: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["run", "scenarios/hydrostatic.toml", "--headless"])
+        .args(extra)
+        .arg("--vtk")
+        .arg(dir)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn a_run_writes_a_paraview_series_that_reads_back() {
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_sphlab"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "run",
-            "scenarios/hydrostatic.toml",
-            "--headless",
-            "--quiet",
-            "--steps",
-            "40",
-            "--log-every",
-            "10",
-            "--vtk",
-        ])
-        .arg(dir.path().join("series"))
-        .output()
-        .unwrap();
+    let out = run_with_vtk(
+        &["--quiet", "--steps", "40", "--log-every", "10"],
+        &dir.path().join("series"),
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("ParaView series: 5 frame(s)"), "{err}");
@@ -137,19 +137,7 @@ fn an_unwritable_vtk_folder_is_refused_before_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("a-file");
     std::fs::write(&file, "x").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_sphlab"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "run",
-            "scenarios/hydrostatic.toml",
-            "--headless",
-            "--steps",
-            "5",
-            "--vtk",
-        ])
-        .arg(file.join("sub"))
-        .output()
-        .unwrap();
+    let out = run_with_vtk(&["--steps", "5"], &file.join("sub"));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("--vtk"), "{err}");
