@@ -315,6 +315,20 @@ pub const WALLS_COUNT: Param = Param {
     )
 };
 
+/// Lists kept across steps.
+pub const SKIN: Param = Param {
+    aliases: &["skin"],
+    flag: Some("skin"),
+    default: Default::Real(0.1),
+    range: real(0.0, 1.0),
+    live: Live::PerRun,
+    ..param(
+        "neighbors.skin",
+        "skin",
+        "Lists kept across steps (Verlet lists): a build searches this share of rcut (rcut) or of rN (knn) farther, and steps filter the kept candidates until a particle has moved half of it; knn's kept lists are the exact N nearest. 0 searches afresh every step, as the paper does.",
+    )
+};
+
 /// Grad-h terms for knn's per-particle cut-off.
 pub const GRAD_H: Param = Param {
     aliases: &["grad_h"],
@@ -549,6 +563,7 @@ pub const ALL: &[&Param] = &[
     &EXACT,
     &SMOOTH_CUTOFF,
     &WALLS_COUNT,
+    &SKIN,
     &KERNEL,
     &DENSITY,
     &DENSITY_DIFFUSION,

@@ -53,6 +53,7 @@ fn settings(
         exact,
         smooth_cutoff: false,
         walls_count: true,
+        skin: 0.0,
     }
 }
 
@@ -361,5 +362,190 @@ fn solver_lists_with_walls_equal_brute_force() {
                 .collect();
             assert_eq!(sr.wall_lists.row(k), &want[..], "{method} {cf}: wall {w}");
         }
+    }
+}
+
+/// Lists kept across steps (`neighbors.skin`, Verlet lists) against an O(n²) search at every
+/// step of a coarse dam break in motion: for rcut, the lists within rcut; for knn, the true N
+/// nearest (kept lists are exact whatever `exact` says), the cut-off at the N-th, its
+/// smoothed field and the union lists built on the solver's cut-offs; the walls' lists the
+/// transpose. Builds and reuses must both have happened, and the run must not depend on the
+/// thread count.
+#[test]
+fn kept_lists_equal_brute_force_at_every_step() {
+    use sphlab::solver::Solver;
+    let configs: &[(&str, &[&str])] = &[
+        ("rcut", &["neighbors.method=\"rcut\"", "neighbors.skin=0.1"]),
+        (
+            "rcut skin 0.4",
+            &["neighbors.method=\"rcut\"", "neighbors.skin=0.4"],
+        ),
+        ("knn", &["neighbors.method=\"knn\"", "neighbors.skin=0.1"]),
+        (
+            "knn 1.26",
+            &[
+                "neighbors.method=\"knn\"",
+                "neighbors.skin=0.2",
+                "neighbors.cell_factor=1.26",
+            ],
+        ),
+        (
+            "knn smoothed",
+            &[
+                "neighbors.method=\"knn\"",
+                "neighbors.skin=0.1",
+                "neighbors.smooth_cutoff=true",
+            ],
+        ),
+        (
+            "knn walls out",
+            &[
+                "neighbors.method=\"knn\"",
+                "neighbors.skin=0.1",
+                "neighbors.walls_count=false",
+            ],
+        ),
+    ];
+    for (label, sets) in configs {
+        let mut overrides = vec!["spacing=0.0095".to_string()];
+        overrides.extend(sets.iter().map(|s| s.to_string()));
+        let s = sphlab::scenario::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/dam_break.toml"),
+            &overrides,
+        )
+        .unwrap();
+        let mut solver = Solver::from_scenario(&s);
+        for step in 0..300 {
+            solver.step().unwrap();
+            check_solver_lists(&solver, &format!("{label}, step {step}"));
+        }
+        let v = &solver.search.verlet;
+        assert!(
+            v.builds >= 3 && v.reuses >= 100,
+            "{label}: {} builds, {} steps on kept lists",
+            v.builds,
+            v.reuses
+        );
+        let state = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut solver = Solver::from_scenario(&s);
+                for _ in 0..80 {
+                    solver.step().unwrap();
+                }
+                let p = &solver.particles;
+                (p.pos.clone(), p.vel.clone(), p.rho.clone())
+            })
+        };
+        assert!(state(1) == state(2), "{label}: 1 thread vs 2");
+    }
+}
+
+/// The solver's current lists against an O(n²) search (see the test above).
+fn check_solver_lists(solver: &sphlab::solver::Solver, label: &str) {
+    use sphlab::neighbors::Method;
+    let (p, sr) = (&solver.particles, &solver.search);
+    let n = p.n_active;
+    let walls = p.n_fluid..p.n_fluid + p.n_wall;
+    let (x, c) = (&p.pos, &p.cutoff);
+    let st = sr.settings;
+    let knn = st.method == Method::Knn;
+    let pv = solver.particle_volume();
+    let rn = st.r_n(pv);
+    for i in 0..n {
+        let d2 = |j: usize| (x[i] - x[j]).length_squared();
+        let near = |j: usize| {
+            let r = if knn { c[i].max(c[j]) } else { st.rcut };
+            d2(j) < r * r
+        };
+        let want_f: Vec<u32> = (0..n)
+            .filter(|&j| j != i && near(j))
+            .map(|j| j as u32)
+            .collect();
+        let want_w: Vec<u32> = walls
+            .clone()
+            .filter(|&w| near(w))
+            .map(|w| w as u32)
+            .collect();
+        let mut got_f = sr.interactions.row(i).to_vec();
+        let mut got_w = sr.walls.row(i).to_vec();
+        got_f.sort_unstable();
+        got_w.sort_unstable();
+        assert_eq!(got_f, want_f, "{label}: fluid partners of {i}");
+        assert_eq!(got_w, want_w, "{label}: wall partners of {i}");
+        if knn {
+            // The true N − 1 nearest (walls among them when they count), searched within a
+            // radius that holds them.
+            let m = st.neighbors - 1;
+            let reach = 4.0 * rn;
+            let pool = (0..n)
+                .filter(|&j| j != i)
+                .chain(walls.clone().filter(|_| st.walls_count));
+            let mut d: Vec<(f32, u32)> = pool
+                .map(|j| (d2(j), j as u32))
+                .filter(|e| e.0 < reach * reach)
+                .collect();
+            assert!(d.len() > m, "{label}: fewer than N within 4 rN of {i}");
+            d.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let rc = d[m - 1].0.sqrt();
+            let mut got = sr.directed.row(i).to_vec();
+            got.sort_unstable();
+            if d[m - 1].0 < d[m].0 {
+                let mut want: Vec<u32> = d[..m].iter().map(|e| e.1).collect();
+                want.sort_unstable();
+                assert_eq!(got, want, "{label}: N nearest of {i}");
+            }
+            let raw = got
+                .iter()
+                .fold(0.0_f32, |a, &j| a.max(d2(j as usize)))
+                .sqrt();
+            assert!(
+                (raw - rc).abs() <= 1e-6 * rc,
+                "{label}: N-th neighbour of {i} at {raw}, true {rc}"
+            );
+            if st.smooth_cutoff {
+                // The smoothed field from the raw cut-offs of i and its N − 1 nearest; the raw
+                // ones are not kept, so they are recomputed here.
+                let raw_of = |k: usize| {
+                    sr.directed
+                        .row(k)
+                        .iter()
+                        .fold(0.0_f32, |a, &j| {
+                            a.max((x[k] - x[j as usize]).length_squared())
+                        })
+                        .sqrt()
+                };
+                let ci = raw_of(i);
+                let (mut num, mut den) = (ci, 1.0_f32);
+                for &j in &got {
+                    let j = j as usize;
+                    let q = (1.0 - d2(j) / (ci * ci)).max(0.0);
+                    let cj = if j < n { raw_of(j) } else { rn };
+                    num += q * q * cj;
+                    den += q * q;
+                }
+                let want = num / den;
+                assert!(
+                    (c[i] - want).abs() <= 1e-5 * want,
+                    "{label}: smoothed cut-off of {i}: {} vs {want}",
+                    c[i]
+                );
+            } else {
+                assert!(
+                    (c[i] - rc).abs() <= 1e-6 * rc,
+                    "{label}: cut-off of {i}: {} vs {rc}",
+                    c[i]
+                );
+            }
+        }
+    }
+    for (k, &w) in sr.wall_rows.iter().enumerate() {
+        let want: Vec<u32> = (0..n as u32)
+            .filter(|&i| sr.walls.row(i as usize).contains(&w))
+            .collect();
+        assert_eq!(sr.wall_lists.row(k), &want[..], "{label}: wall {w}");
     }
 }

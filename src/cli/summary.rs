@@ -38,6 +38,12 @@ pub fn summary(
         "rcut": st.rcut,
         "cell_factor": st.cell_factor,
         "exact": st.exact,
+        "skin": st.skin,
+        "neighbor_lists": {
+            "builds": solver.search.verlet.builds,
+            "kept": solver.search.verlet.reuses,
+            "skin_m": solver.search.skin_length(),
+        },
         "kernel": solver.params.kernel.name(),
         "density_mode": solver.params.density.name(),
         "density_diffusion": solver.params.diffusion.name(),

@@ -48,6 +48,7 @@ pub struct Scratch {
     reports: Vec<KnnReport>,
     cell_max: Vec<f32>,
     smoothed: Vec<f32>,
+    excess: Vec<f32>,
 }
 
 /// Replace each dynamic row's cut-off by the weighted mean of its own and its N−1 nearest
@@ -199,6 +200,119 @@ pub(crate) fn select_nearest(
             widened: acc.widened + r.widened,
             max_cutoff_bits: acc.max_cutoff_bits.max(r.max_cutoff_bits),
         })
+}
+
+/// Lists kept across steps ([`super::verlet`]): select each dynamic row's N−1 nearest from
+/// its kept candidates (`kept_fluid`, and `kept_walls` when walls count) and set its cut-off
+/// radius, as [`select_nearest`] does from the cells. Returns the report and the largest
+/// `rcut_i − reach_i` over the rows (infinite for a row with fewer than N−1 candidates):
+/// the caller compares it with the displacements since the candidates were found, which
+/// decides whether the selection is provably the true N nearest. `prefilter` is `s − 2δ`
+/// (skin less twice the largest displacement since the build).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn reselect(
+    q: &Search<'_>,
+    kept_fluid: &NeighborLists,
+    kept_walls: &NeighborLists,
+    n: usize,
+    reach: &[f32],
+    prefilter: f32,
+    directed: &mut DirectedLists,
+    cutoff: &mut [f32],
+    scratch: &mut Scratch,
+) -> (KnnReport, f32) {
+    let (grid, pos) = (q.grid, q.pos);
+    let rows = q.layout.n_dynamic;
+    let m = n.saturating_sub(1);
+    let sa = m.max(1);
+    let n_chunks = rows.div_ceil(CHUNK_ROWS);
+    directed.stride = m;
+    directed.indices.resize(n_chunks * CHUNK_ROWS * sa, 0);
+    directed.lens.resize(rows, 0);
+    if scratch.candidates.len() < n_chunks {
+        scratch.candidates.resize_with(n_chunks, Vec::new);
+    }
+    scratch.reports.clear();
+    scratch.reports.resize(n_chunks, KnnReport::default());
+    scratch.excess.clear();
+    scratch.excess.resize(n_chunks, f32::NEG_INFINITY);
+    let cell = grid.cell_edge();
+    let floor = 1e-3 * cell;
+    directed
+        .indices
+        .par_chunks_mut(CHUNK_ROWS * sa)
+        .zip(directed.lens.par_chunks_mut(CHUNK_ROWS))
+        .zip(cutoff[..rows].par_chunks_mut(CHUNK_ROWS))
+        .zip(scratch.candidates[..n_chunks].par_iter_mut())
+        .zip(scratch.reports.par_iter_mut())
+        .zip(scratch.excess.par_iter_mut())
+        .enumerate()
+        .for_each(|(chunk, (((((idx, lens), cut), cand), rep), excess))| {
+            for (k, len) in lens.iter_mut().enumerate() {
+                let i = chunk * CHUNK_ROWS + k;
+                let x = pos[i];
+                // The N nearest now lie within `reach_i − s + 2δ` (the N−1 nearest at the
+                // build were within `reach_i − s` and each pair has closed by at most 2δ):
+                // only the candidates within it are selected from, unless fewer than N−1 are.
+                let pre = reach[i] - prefilter;
+                let pre2 = pre * pre;
+                cand.clear();
+                let gather = |row: &[u32], cand: &mut Vec<Candidate>, r2: f32| {
+                    cand.reserve(row.len());
+                    let spare = &mut cand.spare_capacity_mut()[..row.len()];
+                    let mut n = 0;
+                    for &j in row {
+                        let d2 = super::verlet::dist2(x, pos[j as usize]);
+                        spare[n].write(Candidate { d2, j });
+                        n += (d2 <= r2) as usize;
+                    }
+                    let len = cand.len() + n;
+                    // SAFETY: the first `n ≤ row.len()` spare slots were written above.
+                    unsafe { cand.set_len(len) };
+                };
+                gather(kept_fluid.row(i), cand, pre2);
+                if q.walls_count {
+                    gather(kept_walls.row(i), cand, pre2);
+                }
+                if cand.len() < m {
+                    cand.clear();
+                    gather(kept_fluid.row(i), cand, f32::INFINITY);
+                    if q.walls_count {
+                        gather(kept_walls.row(i), cand, f32::INFINITY);
+                    }
+                }
+                let rc2 = select(cand, m);
+                let take = cand.len().min(m);
+                for (s, c) in idx[k * sa..k * sa + take].iter_mut().zip(&cand[..take]) {
+                    *s = c.j;
+                }
+                *len = take as u32;
+                let rc = rc2.sqrt().max(floor);
+                cut[k] = rc;
+                rep.fewer_than_n += (cand.len() < m) as usize;
+                rep.beyond_cell += (rc2 > cell * cell) as usize;
+                rep.max_cutoff_bits = rep.max_cutoff_bits.max(rc.to_bits());
+                *excess = if cand.len() < m {
+                    f32::INFINITY
+                } else {
+                    excess.max(rc - reach[i])
+                };
+            }
+        });
+    let report = scratch
+        .reports
+        .iter()
+        .fold(KnnReport::default(), |acc, r| KnnReport {
+            fewer_than_n: acc.fewer_than_n + r.fewer_than_n,
+            beyond_cell: acc.beyond_cell + r.beyond_cell,
+            widened: 0,
+            max_cutoff_bits: acc.max_cutoff_bits.max(r.max_cutoff_bits),
+        });
+    let excess = scratch
+        .excess
+        .iter()
+        .fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+    (report, excess)
 }
 
 /// Whether the block of 27 cells around `c`, at its mean density, holds 1.25·m points

@@ -18,8 +18,10 @@ pub(crate) mod grid;
 pub mod knn;
 pub(crate) mod lists;
 pub(crate) mod rcut;
+pub mod verlet;
 
 use glam::Vec3A;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 
@@ -113,6 +115,9 @@ pub struct NeighborSettings {
     /// knn only: wall particles are candidates for the N nearest (the paper); `false`
     /// selects the N nearest fluid particles and takes walls only as partners.
     pub walls_count: bool,
+    /// Lists kept across steps ([`verlet`]): the skin as a share of rcut (rcut) or of rN
+    /// (knn); 0 searches afresh every step, as the paper does.
+    pub skin: f32,
 }
 
 /// The radius of a sphere holding `n` particle volumes: `4/3·π·r³ = N·V` (paper eq. 2).
@@ -131,11 +136,21 @@ impl NeighborSettings {
         radius_for_count(self.neighbors, particle_volume)
     }
 
-    /// Cell edge L: `cell_factor·rcut` for rcut, `cell_factor·rN` for knn.
+    /// Cell edge L: `cell_factor·rcut` for rcut, `cell_factor·rN` for knn. With kept lists
+    /// rcut searches `rcut + s` at a build, and L is `cell_factor·(rcut + s)`, so that the
+    /// build still scans 27 cells.
     pub fn cell_edge(&self, particle_volume: f32) -> f32 {
         match self.method {
-            Method::Rcut => self.cell_factor * self.rcut,
+            Method::Rcut => self.cell_factor * (self.rcut + self.skin_length(particle_volume)),
             Method::Knn => self.cell_factor * self.r_n(particle_volume),
+        }
+    }
+
+    /// The skin `s` of kept lists in metres: `skin·rcut` (rcut) or `skin·rN` (knn).
+    pub fn skin_length(&self, particle_volume: f32) -> f32 {
+        match self.method {
+            Method::Rcut => self.skin * self.rcut,
+            Method::Knn => self.skin * self.r_n(particle_volume),
         }
     }
 
@@ -210,6 +225,10 @@ pub struct NeighborSearch {
     /// refreshed at each search, the static one when re-binned), and the implementation
     /// (AVX-512 or scalar) of the distance tests.
     pub filter: filter::Filter,
+    /// The lists kept across steps and the counts of builds and reuses.
+    pub verlet: verlet::Verlet,
+    /// Volume of one particle (m³), for rN of eq. (2) and the skin of knn.
+    pub particle_volume: f32,
     knn_scratch: knn::Scratch,
 }
 
@@ -229,14 +248,17 @@ impl NeighborSearch {
             report: KnnReport::default(),
             skip_far_cells: true,
             filter: filter::Filter::default(),
+            verlet: verlet::Verlet::default(),
+            particle_volume,
             knn_scratch: knn::Scratch::default(),
         }
     }
 
-    /// Bytes held by the search's scratch buffers (the grid's counting sort and the walls'
-    /// transpose), for memory reports; the lists and the filter report theirs.
+    /// Bytes held by the search's scratch buffers (the grid's counting sort, the walls'
+    /// transpose) and by the kept lists, for memory reports; the lists and the filter report
+    /// theirs.
     pub fn scratch_bytes(&self) -> usize {
-        self.grid.bytes() + 4 * self.wall_counts.capacity()
+        self.grid.bytes() + 4 * self.wall_counts.capacity() + self.verlet.bytes()
     }
 
     /// Rings of cells around a point's cell that the rcut search must scan: 1 (27 cells)
@@ -251,39 +273,158 @@ impl NeighborSearch {
     /// [`NeighborSettings::static_cutoff`].
     pub fn find(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) {
         let n_dyn = layout.n_dynamic;
-        self.filter.load(pos, layout, self.grid.static_epoch());
+        let epoch = self.grid.static_epoch();
+        self.filter.load(pos, layout, epoch);
+        let skin = self.skin_length();
         match self.settings.method {
             Method::Rcut => {
                 let rcut = self.settings.rcut;
-                let rings = self.rcut_rings();
                 cutoff[..n_dyn].iter_mut().for_each(|c| *c = rcut);
                 self.report = KnnReport::default();
                 let q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
-                rcut::fixed_radius(&q, rcut, rings, &mut self.interactions, &mut self.walls);
+                if skin > 0.0 {
+                    let v = &mut self.verlet;
+                    let rings = rings_for(rcut + skin, self.grid.cell_edge());
+                    rcut::fixed_radius(&q, rcut + skin, rings, &mut v.fluid, &mut v.walls);
+                    let kept = (&v.fluid, &v.walls);
+                    verlet::keep_within(&q, rcut, kept, &mut self.interactions, &mut self.walls);
+                } else {
+                    let rings = self.rcut_rings();
+                    rcut::fixed_radius(&q, rcut, rings, &mut self.interactions, &mut self.walls);
+                }
             }
             Method::Knn => {
-                self.select_nearest(pos, layout, cutoff);
-                if self.settings.smooth_cutoff {
-                    self.smooth_cutoffs(pos, layout, cutoff);
-                }
+                // Kept lists start from the true N nearest (see `verlet`).
+                let exact = self.settings.exact || skin > 0.0;
+                self.select_nearest(pos, layout, cutoff, exact);
                 let static_cut = if layout.n_static > 0 {
                     cutoff[layout.static_offset]
                 } else {
                     0.0
                 };
-                let rings = self.union_rings(static_cut);
+                if skin > 0.0 {
+                    let reach = &mut self.verlet.reach;
+                    reach.resize(pos.len(), 0.0);
+                    reach[..n_dyn].copy_from_slice(&cutoff[..n_dyn]);
+                }
+                if self.settings.smooth_cutoff {
+                    self.smooth_cutoffs(pos, layout, cutoff);
+                }
                 let q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
-                knn::union_lists(
-                    &q,
-                    cutoff,
-                    rings,
-                    &mut self.knn_scratch,
-                    &mut self.interactions,
-                    &mut self.walls,
-                );
+                if skin > 0.0 {
+                    let v = &mut self.verlet;
+                    let reach = &mut v.reach;
+                    reach[..n_dyn]
+                        .par_iter_mut()
+                        .zip(cutoff[..n_dyn].par_iter())
+                        .with_min_len(4096)
+                        .for_each(|(r, &c)| *r = r.max(c) + skin);
+                    let off = layout.static_offset;
+                    reach[off..off + layout.n_static].fill(static_cut + skin);
+                    let far = reach.iter().fold(0.0_f32, |a, &r| a.max(r));
+                    let rings = rings_for(far, self.grid.cell_edge());
+                    knn::union_lists(
+                        &q,
+                        reach,
+                        rings,
+                        &mut self.knn_scratch,
+                        &mut v.fluid,
+                        &mut v.walls,
+                    );
+                    let kept = (&v.fluid, &v.walls);
+                    verlet::keep_union(&q, cutoff, kept, &mut self.interactions, &mut self.walls);
+                } else {
+                    let rings = self.union_rings(static_cut);
+                    knn::union_lists(
+                        &q,
+                        cutoff,
+                        rings,
+                        &mut self.knn_scratch,
+                        &mut self.interactions,
+                        &mut self.walls,
+                    );
+                }
             }
         }
+        self.verlet.builds += 1;
+        if skin > 0.0 {
+            self.verlet.built(self.settings, layout, epoch, pos);
+        } else {
+            self.verlet.invalidate();
+        }
         self.transpose_walls(layout);
+    }
+
+    /// The skin of kept lists in metres (0: none).
+    pub fn skin_length(&self) -> f32 {
+        self.settings.skin_length(self.particle_volume)
+    }
+
+    /// Whether the lists of the last build may be kept for the points `pos` (checked before
+    /// collecting, which reorders the points only at a build): see [`verlet`].
+    pub fn may_keep(&mut self, pos: &[Vec3A], layout: Layout) -> bool {
+        let skin = self.skin_length();
+        let epoch = self.grid.static_epoch();
+        let q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
+        self.verlet.may_keep(&q, self.settings, epoch, skin)
+    }
+
+    /// The lists for the points `pos` from the kept candidates, after [`Self::may_keep`]
+    /// said yes. Returns false when a knn re-selection cannot be proved to be the true N
+    /// nearest; the caller must then collect and [`Self::find`] afresh.
+    pub fn refresh(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) -> bool {
+        let n_dyn = layout.n_dynamic;
+        // The kept lists read `pos` directly: the filter's copy is refreshed at builds.
+        let skin = self.skin_length();
+        let v = &mut self.verlet;
+        let q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
+        match self.settings.method {
+            Method::Rcut => {
+                let rcut = self.settings.rcut;
+                let kept = (&v.fluid, &v.walls);
+                verlet::keep_within(&q, rcut, kept, &mut self.interactions, &mut self.walls);
+            }
+            Method::Knn => {
+                let mut qs = q;
+                qs.walls_count = self.settings.walls_count;
+                let (report, excess) = knn::reselect(
+                    &qs,
+                    &v.fluid,
+                    &v.walls,
+                    self.settings.neighbors,
+                    &v.reach,
+                    // A little less than s − 2δ, so that rounding cannot drop a neighbour.
+                    skin - 2.0 * v.moved * (1.0 + 1e-3) - 1e-3 * skin,
+                    &mut self.directed,
+                    &mut cutoff[..n_dyn],
+                    &mut self.knn_scratch,
+                );
+                if !v.selection_holds(excess, skin) {
+                    v.invalidate();
+                    return false;
+                }
+                if self.settings.smooth_cutoff {
+                    knn::smooth_cutoffs(pos, &self.directed, cutoff, n_dyn, &mut self.knn_scratch);
+                    let reach = &v.reach;
+                    let excess = cutoff[..n_dyn]
+                        .par_iter()
+                        .zip(reach[..n_dyn].par_iter())
+                        .with_min_len(4096)
+                        .map(|(&c, &r)| c - r)
+                        .reduce(|| f32::NEG_INFINITY, f32::max);
+                    if !v.selection_holds(excess, skin) {
+                        v.invalidate();
+                        return false;
+                    }
+                }
+                self.report = report;
+                let kept = (&v.fluid, &v.walls);
+                verlet::keep_union(&q, cutoff, kept, &mut self.interactions, &mut self.walls);
+            }
+        }
+        self.verlet.reuses += 1;
+        self.transpose_walls(layout);
+        true
     }
 
     /// knn only: the N−1 nearest of each dynamic point into [`Self::directed`] and its
@@ -291,17 +432,23 @@ impl NeighborSearch {
     /// plain kNN searches).
     pub fn find_nearest(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) -> KnnReport {
         self.filter.load(pos, layout, self.grid.static_epoch());
-        self.select_nearest(pos, layout, cutoff)
+        self.select_nearest(pos, layout, cutoff, self.settings.exact)
     }
 
     /// [`Self::find_nearest`] on the positions already in the filter.
-    fn select_nearest(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &mut [f32]) -> KnnReport {
+    fn select_nearest(
+        &mut self,
+        pos: &[Vec3A],
+        layout: Layout,
+        cutoff: &mut [f32],
+        exact: bool,
+    ) -> KnnReport {
         let mut q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
         q.walls_count = self.settings.walls_count;
         self.report = knn::select_nearest(
             &q,
             self.settings.neighbors,
-            self.settings.exact,
+            exact,
             &mut self.directed,
             &mut cutoff[..layout.n_dynamic],
             &mut self.knn_scratch,

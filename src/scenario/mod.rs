@@ -256,6 +256,8 @@ pub struct Neighbors {
     pub smooth_cutoff: bool,
     /// knn: walls count towards N.
     pub walls_count: bool,
+    /// Skin of the lists kept across steps, as a share of rcut (rcut) or rN (knn); 0 = none.
+    pub skin: f32,
 }
 
 impl Default for Neighbors {
@@ -268,6 +270,7 @@ impl Default for Neighbors {
             exact: params::EXACT.default_flag(),
             smooth_cutoff: params::SMOOTH_CUTOFF.default_flag(),
             walls_count: params::WALLS_COUNT.default_flag(),
+            skin: params::SKIN.default_real() as f32,
         }
     }
 }
@@ -432,6 +435,7 @@ impl Scenario {
             exact: self.neighbors.exact,
             smooth_cutoff: self.neighbors.smooth_cutoff,
             walls_count: self.neighbors.walls_count,
+            skin: self.neighbors.skin,
         }
     }
 
@@ -443,6 +447,7 @@ impl Scenario {
         s.neighbors.rcut = Some(st.rcut);
         s.neighbors.cell_factor = st.cell_factor;
         s.neighbors.exact = st.exact;
+        s.neighbors.skin = st.skin;
         s
     }
 

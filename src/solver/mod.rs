@@ -395,9 +395,19 @@ impl Solver {
             self.drift(dt, true);
         }
         let t1 = Instant::now();
-        self.collect();
+        // Kept lists index the points as they were binned at the last build: collecting
+        // (which reorders them) runs only before a build.
+        let keep = self.search.may_keep(&self.particles.pos, self.layout());
+        if !keep {
+            self.collect();
+        }
         let t2 = Instant::now();
-        self.find_neighbors();
+        if !(keep && self.refresh_neighbors()) {
+            if keep {
+                self.collect(); // a knn re-selection failed its check: build after all
+            }
+            self.find_neighbors();
+        }
         let t3 = Instant::now();
         self.force_density(dt);
         let t4 = Instant::now();
@@ -552,16 +562,30 @@ impl Solver {
         p.n_active = inside;
     }
 
-    /// neighbors: the neighbour lists of the active fluid and of the walls near it.
-    fn find_neighbors(&mut self) {
-        let p = &mut self.particles;
-        let layout = Layout {
+    /// The search's view of the particles: active fluid, then walls.
+    fn layout(&self) -> Layout {
+        let p = &self.particles;
+        Layout {
             n_dynamic: p.n_active,
             static_offset: p.n_fluid,
             n_static: p.n_wall,
-        };
+        }
+    }
+
+    /// neighbors: the neighbour lists of the active fluid and of the walls near it.
+    fn find_neighbors(&mut self) {
+        let layout = self.layout();
+        let p = &mut self.particles;
         self.search.skip_far_cells = self.skips.far_cells;
         self.search.find(&p.pos, layout, &mut p.cutoff);
+    }
+
+    /// neighbors with kept lists: filter (rcut) or re-select from (knn) the candidates of
+    /// the last build; false when a build is needed after all.
+    fn refresh_neighbors(&mut self) -> bool {
+        let layout = self.layout();
+        let p = &mut self.particles;
+        self.search.refresh(&p.pos, layout, &mut p.cutoff)
     }
 
     /// force-density: densities (summation, or the continuity equation advanced by `dt`

@@ -44,6 +44,8 @@ pub struct LaneEdit {
     pub smooth_cutoff: bool,
     /// knn: walls count towards N.
     pub walls_count: bool,
+    /// Skin of the kept lists (share of rcut or rN).
+    pub skin: f32,
 }
 
 impl LaneEdit {
@@ -58,6 +60,7 @@ impl LaneEdit {
             exact: s.exact,
             smooth_cutoff: s.smooth_cutoff,
             walls_count: s.walls_count,
+            skin: s.skin,
         }
     }
 
@@ -71,6 +74,7 @@ impl LaneEdit {
             exact: self.exact,
             smooth_cutoff: self.smooth_cutoff,
             walls_count: self.walls_count,
+            skin: self.skin,
         }
     }
 }

@@ -149,6 +149,7 @@ impl SphlabRcut {
             exact: false,
             smooth_cutoff: false,
             walls_count: true,
+            skin: 0.0,
         };
         SphlabRcut {
             search: CloudSearch::new(settings, particle_volume),
@@ -175,6 +176,7 @@ fn knn_settings_cf(n: usize, cell_factor: f32) -> NeighborSettings {
         exact: true,
         smooth_cutoff: false,
         walls_count: true,
+        skin: 0.0,
     }
 }
 

@@ -142,6 +142,7 @@ fn main() {
                 exact: true,
                 smooth_cutoff: false,
                 walls_count: true,
+                skin: 0.0,
             };
             let mut s = SphlabKnnUnion {
                 search: CloudSearch::new(settings, pv),
