@@ -53,6 +53,9 @@ pub struct Point {
     pub solver_bytes: usize,
     /// Seconds per step of each round, in the order they ran.
     pub rounds: Vec<f64>,
+    /// Share of the steps (warm-up and probe included) whose lists came from a full search
+    /// rather than from the kept lists (`neighbors.skin`).
+    pub builds: f64,
 }
 
 impl Point {
@@ -151,6 +154,10 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     phases: r.best.expect("at least one round"),
                     solver_bytes: r.solver.memory_bytes(),
                     rounds: r.rounds,
+                    builds: {
+                        let v = &r.solver.search.verlet;
+                        v.builds as f64 / (v.builds + v.reuses).max(1) as f64
+                    },
                 };
                 let phase_ms: Vec<String> = p
                     .phases
@@ -191,6 +198,7 @@ fn report(
     ];
     let shares: Vec<String> = PHASE_NAMES.iter().map(|p| format!("{p} %")).collect();
     header.extend(shares.iter().map(|s| s.as_str()));
+    header.push("list builds %");
     header.push("solver B/particle");
     let mut tab = Table::new(&header);
     for p in pts {
@@ -210,6 +218,7 @@ fn report(
                 .iter()
                 .map(|(_, x)| format!("{:.0}", 100.0 * x / total)),
         );
+        row.push(format!("{:.0}", 100.0 * p.builds));
         row.push(format!("{:.0}", p.solver_bytes as f64 / n_all as f64));
         tab.row(row);
     }

@@ -63,7 +63,7 @@ fn measure(
     plan: &TimingPlan,
 ) -> Result<Measured, String> {
     let rcut = m.rcut_for(base, n);
-    let s = configure(base, v, n, rcut);
+    let s = fresh_every_step(configure(base, v, n, rcut));
     let mut per: Vec<PhaseTimes> = Vec::new();
     let mut nb = (0.0, 0.0);
     for _ in 0..plan.repeats.max(1) {
@@ -298,7 +298,7 @@ pub fn run(
         let mut lines = Vec::new();
         let mut t5 = Table::new(&["variant", "time_s", "neighbors_ms"]);
         for v in [&PAPER_VARIANTS[0], &PAPER_VARIANTS[2]] {
-            let s = configure(base, v, n, matching.rcut_for(base, n));
+            let s = fresh_every_step(configure(base, v, n, matching.rcut_for(base, n)));
             let mut solver = Solver::from_scenario(&s);
             solver.skips.far_cells = !plan.paper_search;
             let ctl = Control {
@@ -356,4 +356,11 @@ pub fn run(
     }
     std::fs::write(out.join("timing.md"), &md).map_err(|e| e.to_string())?;
     Ok(md)
+}
+
+/// The paper's figures time a search made afresh at every step: lists kept across steps
+/// (`neighbors.skin`) are switched off here, and timed by `bench scaling`.
+fn fresh_every_step(mut s: Scenario) -> Scenario {
+    s.neighbors.skin = 0.0;
+    s
 }

@@ -444,6 +444,21 @@ fn lane_ui(ui: &mut Ui, state: &mut PanelState, k: usize) {
         ),
     };
     ui.small(shown);
+    let mut sk = lane.skin;
+    let (lo, hi) = params::SKIN.bounds(state.spacing as f64);
+    let r = ui
+        .add(
+            DragValue::new(&mut sk)
+                .range(lo as f32..=hi as f32)
+                .speed(0.01)
+                .max_decimals(2)
+                .prefix("kept lists, skin = "),
+        )
+        .on_hover_text(params::SKIN.description);
+    if committed(&r) && sk != lane.skin {
+        lane.skin = sk;
+        state.push(Command::set(Some(k), &params::SKIN, sk));
+    }
     if lane.method == Method::Knn {
         let mut ex = lane.exact;
         if ui.checkbox(&mut ex, "exact N nearest").changed() {
