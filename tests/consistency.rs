@@ -197,7 +197,7 @@ fn free_slip_walls_do_not_drag_and_no_slip_walls_do() {
 /// Floor pressure of the still tank (10 cm of water, dx = 1 cm, 3 s) with one method and
 /// density-diffusion form: the series, and the largest deviation from ρ0·g·d before and
 /// after t = 1 s.
-fn still_tank(method: &str, form: &str) -> (Vec<f64>, f64, f64) {
+fn still_tank(method: &str, form: &str, skin: &str) -> (Vec<f64>, f64, f64) {
     let want = 1000.0 * 9.81 * 0.1;
     let s = load(
         "scenarios/hydrostatic.toml",
@@ -205,6 +205,7 @@ fn still_tank(method: &str, form: &str) -> (Vec<f64>, f64, f64) {
             "spacing=0.01".into(),
             format!("neighbors.method=\"{method}\""),
             format!("sph.density_diffusion=\"{form}\""),
+            format!("neighbors.skin={skin}"),
         ],
     );
     let mut solver = Solver::from_scenario(&s);
@@ -230,13 +231,15 @@ fn still_tank(method: &str, form: &str) -> (Vec<f64>, f64, f64) {
 /// (`sphlab bench still --spacings 0.01`): Fourtakas 1.22% (rcut) and 1.21% (knn), Antuono
 /// 0.84% and 1.83%: tolerance 2.5%; no diffusion 2.60% and 4.41% (its pressure keeps
 /// ringing): tolerance 6%. Molteni's form drains the bottom layer: 0.842 and 0.840 of 981 Pa
-/// at 3 s; asserted below 0.95.
+/// at 3 s; asserted below 0.95. Those are the paper's searches (`neighbors.skin = 0`). With
+/// the lists kept across steps (the default skin) knn's lists are the exact N nearest, and
+/// without diffusion its floor pressure rings more: 7.30% (rcut 1.59%), tolerance 9%.
 #[test]
 fn the_still_tank_keeps_its_floor_pressure() {
     let want = 1000.0 * 9.81 * 0.1;
     for method in ["rcut", "knn"] {
         for (form, tolerance) in [("none", 0.06), ("antuono", 0.025), ("fourtakas", 0.025)] {
-            let (_, early, settled) = still_tank(method, form);
+            let (_, early, settled) = still_tank(method, form, "0");
             eprintln!(
                 "{method} {form}: floor pressure within {:.2}% from 1 s on ({:.2}% before)",
                 100.0 * settled,
@@ -248,7 +251,17 @@ fn the_still_tank_keeps_its_floor_pressure() {
                 100.0 * settled
             );
         }
-        let (p, _, _) = still_tank(method, "molteni");
+        let (_, _, kept) = still_tank(method, "none", "0.1");
+        eprintln!(
+            "{method} none, kept lists: floor pressure within {:.2}% from 1 s on",
+            100.0 * kept
+        );
+        assert!(
+            kept < 0.09,
+            "{method} none, kept lists: floor pressure {:.2}% off after 1 s",
+            100.0 * kept
+        );
+        let (p, _, _) = still_tank(method, "molteni", "0");
         let last = *p.last().unwrap();
         eprintln!("{method} molteni: floor pressure {last:.1} Pa at 3 s");
         // The README: Molteni's form drains the floor pressure by 16% over 3 s (measured

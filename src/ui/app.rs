@@ -186,6 +186,8 @@ pub fn run_app(
 
     // The in-process channel into the embedded viewer.
     let (log_tx, log_rx) = re_log_channel::log_channel(LogSource::Sdk);
+    let backlog = log_tx.clone();
+    wopts.live_ready = Some(Arc::new(move || backlog.is_empty()));
     let live: LiveSink = Arc::new(move |msgs| {
         for m in msgs {
             let _ = log_tx.send(m.clone().into());

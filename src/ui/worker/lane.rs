@@ -11,7 +11,10 @@ pub(super) struct Lane {
     /// The scenario with this lane's current settings (what a reset rebuilds).
     pub(super) scenario: Scenario,
     pub(super) solver: Solver,
+    /// The recording file's logger: every display frame.
     pub(super) logger: Option<RerunLogger>,
+    /// The live viewer's logger: the display frames the viewer is ready for.
+    pub(super) live: Option<RerunLogger>,
     pub(super) stepped_with: Option<NeighborSettings>,
     pub(super) blew_up: Option<String>,
     pub(super) noise: f64,
@@ -19,21 +22,28 @@ pub(super) struct Lane {
 
 impl Lane {
     pub(super) fn event(&mut self, text: &str, lvl: &str) {
-        if let Some(l) = &mut self.logger {
+        for l in self.logger.iter_mut().chain(self.live.iter_mut()) {
             l.log_event(&self.solver, text, lvl);
         }
     }
 
-    pub(super) fn frame(&mut self) {
-        match &mut self.logger {
-            Some(l) => {
-                l.log_frame(&mut self.solver);
-                self.noise = zero_energy::rms(l.last_oscillation());
-            }
-            None => {
-                let mut z = Vec::new();
-                self.noise = zero_energy::pressure_noise(&self.solver, &mut z);
-            }
+    /// A display frame: to the file, and to the live viewer if `live_ready` (a frame the
+    /// viewer is not ready for is skipped there, not queued).
+    pub(super) fn frame(&mut self, live_ready: bool) {
+        let mut logged = false;
+        if let Some(l) = &mut self.logger {
+            l.log_frame(&mut self.solver);
+            self.noise = zero_energy::rms(l.last_oscillation());
+            logged = true;
+        }
+        if let Some(l) = self.live.as_mut().filter(|_| live_ready) {
+            l.log_frame(&mut self.solver);
+            self.noise = zero_energy::rms(l.last_oscillation());
+            logged = true;
+        }
+        if !logged {
+            let mut z = Vec::new();
+            self.noise = zero_energy::pressure_noise(&self.solver, &mut z);
         }
     }
 
@@ -84,11 +94,12 @@ pub fn describe(s: &NeighborSettings, dx: f32) -> String {
 
 impl Lane {
     pub(super) fn frame_noise_if_unlogged(&mut self) {
-        if self.logger.is_none() {
-            let mut z = Vec::new();
-            self.noise = zero_energy::pressure_noise(&self.solver, &mut z);
-        } else if let Some(l) = &self.logger {
-            self.noise = zero_energy::rms(l.last_oscillation());
+        match self.logger.as_ref().or(self.live.as_ref()) {
+            Some(l) => self.noise = zero_energy::rms(l.last_oscillation()),
+            None => {
+                let mut z = Vec::new();
+                self.noise = zero_energy::pressure_noise(&self.solver, &mut z);
+            }
         }
     }
 }

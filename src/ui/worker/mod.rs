@@ -31,6 +31,11 @@ use stepping::Thread;
 
 /// Where the live stream goes (in the app: the embedded viewer's log channel).
 pub type LiveSink = Arc<dyn Fn(&[LogMsg]) + Send + Sync>;
+
+/// Whether the live viewer has taken in what was sent to it (in the app: its log channel is
+/// empty). While it has not, display frames are not sent to it: the view shows the newest
+/// state rather than a growing backlog, and the recording file still gets every frame.
+pub type LiveReady = Arc<dyn Fn() -> bool + Send + Sync>;
 /// Called after every status sent (in the app: `egui::Context::request_repaint`).
 pub type Notify = Arc<dyn Fn() + Send + Sync>;
 
@@ -162,6 +167,8 @@ pub struct WorkerOptions {
     pub scenario_path: PathBuf,
     /// The live stream (the embedded viewer), if any.
     pub live: Option<LiveSink>,
+    /// Whether the live viewer is ready for another frame (absent: always).
+    pub live_ready: Option<LiveReady>,
     /// Record from the start to this file (`--save`).
     pub save: Option<PathBuf>,
     /// Where the record toggle writes (`recordings/`).
@@ -184,6 +191,7 @@ impl WorkerOptions {
         WorkerOptions {
             scenario_path: scenario_path.into(),
             live: None,
+            live_ready: None,
             save: None,
             recording_dir: PathBuf::from("recordings"),
             log: LogOptions::default(),

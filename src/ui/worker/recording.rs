@@ -70,9 +70,13 @@ impl Thread {
         Ok(p)
     }
 
-    /// Open a stream for the current recording id (`fresh`: a new recording, with its
-    /// properties) and the current record setting.
-    pub(super) fn open_stream(&mut self, fresh: bool) -> Option<RecordingStream> {
+    /// Open the streams for the current recording id (`fresh`: a new recording, with its
+    /// properties) and the current record setting: the file's (every frame) and the live
+    /// viewer's (the frames it is ready for), each if there is one.
+    pub(super) fn open_streams(
+        &mut self,
+        fresh: bool,
+    ) -> (Option<RecordingStream>, Option<RecordingStream>) {
         self.recording = None;
         let file = if self.record {
             match self.next_file() {
@@ -97,27 +101,36 @@ impl Thread {
         if file.is_none() {
             self.record = false;
         }
-        if self.opts.live.is_none() && file.is_none() {
-            return None;
-        }
+        let to_file = file.map(|f| PanelSink {
+            live: None,
+            file: Some(f),
+        });
+        let to_live = self.opts.live.clone().map(|l| PanelSink {
+            live: Some(l),
+            file: None,
+        });
+        (self.stream(fresh, to_file), self.stream(fresh, to_live))
+    }
+
+    /// A stream of the current recording into `sink`.
+    fn stream(&mut self, fresh: bool, sink: Option<PanelSink>) -> Option<RecordingStream> {
+        let sink = sink?;
         let name = format!("{} (panel, session {})", self.base.name, self.session);
         let rec = RecordingStreamBuilder::new("sphlab")
             .recording_id(self.recording_id.clone())
             .recording_name(name)
             .send_properties(fresh)
             .buffered();
-        let rec = match rec {
-            Ok(r) => r,
+        match rec {
+            Ok(r) => {
+                r.set_sink(Box::new(sink));
+                Some(r)
+            }
             Err(e) => {
                 self.message = Some(format!("cannot open the recording stream: {e}"));
-                return None;
+                None
             }
-        };
-        rec.set_sink(Box::new(PanelSink {
-            live: self.opts.live.clone(),
-            file,
-        }));
-        Some(rec)
+        }
     }
 
     pub(super) fn blueprint(&self) -> rerun::blueprint::Blueprint {
@@ -133,22 +146,26 @@ impl Thread {
         // Drop the old loggers first: their stream's last handle finalises its file.
         for l in &mut self.lanes {
             l.logger = None;
+            l.live = None;
         }
-        let rec = self.open_stream(fresh);
-        if let Some(r) = &rec
-            && let Err(e) = logging::send_blueprint(r, &self.blueprint())
-        {
-            self.message = Some(e);
+        let (file, live) = self.open_streams(fresh);
+        for r in file.iter().chain(live.iter()) {
+            if let Err(e) = logging::send_blueprint(r, &self.blueprint()) {
+                self.message = Some(e);
+            }
         }
         let opts = LogOptions {
             every: u64::MAX, // frames are logged by the worker, not by step count
             ..self.opts.log
         };
         for (k, l) in self.lanes.iter_mut().enumerate() {
-            l.logger = rec
+            l.logger = file
                 .clone()
                 .map(|r| RerunLogger::new(r, LANE_NAMES[k], opts));
-            if let Some(lg) = &mut l.logger {
+            l.live = live
+                .clone()
+                .map(|r| RerunLogger::new(r, LANE_NAMES[k], opts));
+            for lg in l.logger.iter_mut().chain(l.live.iter_mut()) {
                 lg.started(&mut l.solver);
             }
         }
@@ -179,10 +196,11 @@ impl Thread {
             ..Outcome::default()
         };
         for l in &mut self.lanes {
-            if let Some(lg) = &mut l.logger {
+            for lg in l.logger.iter_mut().chain(l.live.iter_mut()) {
                 lg.finished(&mut l.solver, &outcome);
             }
             l.logger = None;
+            l.live = None;
         }
     }
 }

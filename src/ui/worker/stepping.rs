@@ -116,6 +116,7 @@ impl Thread {
                 observers: l
                     .logger
                     .iter_mut()
+                    .chain(l.live.iter_mut())
                     .map(|g| g as &mut dyn Observer)
                     .collect(),
             })
@@ -250,8 +251,10 @@ impl Thread {
                     now
                 };
             }
+            // Asked once for both lanes, so that a side-by-side view shows them at one step.
+            let ready = self.opts.live_ready.as_ref().is_none_or(|f| f());
             for l in &mut self.lanes {
-                l.frame();
+                l.frame(ready);
             }
             self.send_status();
             // Pace the displayed frames; commands that arrive meanwhile are applied at once.
