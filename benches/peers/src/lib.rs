@@ -7,7 +7,7 @@
 //! libraries. Everything is `f32`, as in sphlab.
 
 use glam::Vec3A;
-use kiddo::{NearestNeighbour, SquaredEuclidean};
+use kiddo::{QueryResultItem, SquaredEuclidean};
 use rayon::prelude::*;
 use sphlab::neighbors::cloud::CloudSearch;
 use sphlab::neighbors::knn::DirectedLists;
@@ -290,43 +290,50 @@ pub fn splashsurf_flat(points: &[Vector3<f32>], r: f32, out: &mut FlatNeighborho
 // ---------------------------------------------------------------------------------------------
 // kiddo
 
-/// kiddo's immutable k-d tree, `f32` coordinates, default item type (`u64`) and bucket size.
+/// kiddo 6's immutable k-d tree, `f32` coordinates, `u32` items, default bucket size.
 pub type KdTree = kiddo::ImmutableKdTree<f32, 3>;
 
 /// One result list per query point.
-pub type KiddoLists = Vec<Vec<NearestNeighbour<f32, u64>>>;
+pub type KiddoLists = Vec<Vec<QueryResultItem<(), u32, f32>>>;
 
-/// Build the tree (serial: kiddo's constructor) and query every point with `within` (results
-/// sorted nearest-first, the query point itself included at distance 0, `r_ij ≤ r`), in
-/// parallel over the query points.
+type Sq = SquaredEuclidean<f32>;
+
+/// Build the tree in parallel (kiddo 6's `new_from_slice_parallel`) and query every point with
+/// `within` (results sorted nearest-first, the query point itself included at distance 0),
+/// in parallel over the query points (kiddo's batch query runs the same `par_iter` and
+/// measured the same).
 pub fn kiddo_within(points: &[[f32; 3]], r: f32) -> KiddoLists {
-    let tree = KdTree::new_from_slice(points);
+    let tree = build(points);
     let r2 = r * r;
     points
         .par_iter()
-        .map(|q| tree.within::<SquaredEuclidean>(q, r2))
+        .map(|q| tree.query(q).within::<Sq>(r2).execute())
         .collect()
 }
 
-/// As [`kiddo_within`] with `within_unsorted` (no sort of each result list).
+/// As [`kiddo_within`], unsorted (kiddo's fastest fixed-radius query that returns lists).
 pub fn kiddo_within_unsorted(points: &[[f32; 3]], r: f32) -> KiddoLists {
-    let tree = KdTree::new_from_slice(points);
+    let tree = build(points);
     let r2 = r * r;
     points
         .par_iter()
-        .map(|q| tree.within_unsorted::<SquaredEuclidean>(q, r2))
+        .map(|q| tree.query(q).within::<Sq>(r2).unsorted().execute())
         .collect()
 }
 
 /// Build the tree and find the `n` nearest of every point with `nearest_n` (the query point
 /// itself included, so the same list as sphlab's N), in parallel over the query points.
 pub fn kiddo_nearest_n(points: &[[f32; 3]], n: usize) -> KiddoLists {
-    let tree = KdTree::new_from_slice(points);
+    let tree = build(points);
     let n = NonZero::new(n).expect("N must be positive");
     points
         .par_iter()
-        .map(|q| tree.nearest_n::<SquaredEuclidean>(q, n))
+        .map(|q| tree.query(q).nearest_n::<Sq>(n).execute())
         .collect()
+}
+
+fn build(points: &[[f32; 3]]) -> KdTree {
+    KdTree::new_from_slice_parallel(points).expect("kiddo builds a tree of these points")
 }
 
 /// Number of directed pairs in kiddo lists, the query points themselves not counted.
