@@ -231,7 +231,7 @@ fn still_tank(method: &str, form: &str, skin: &str) -> (Vec<f64>, f64, f64) {
 /// (`sphlab bench still --spacings 0.01`): Fourtakas 1.22% (rcut) and 1.21% (knn), Antuono
 /// 0.84% and 1.83%: tolerance 2.5%; no diffusion 2.60% and 4.41% (its pressure keeps
 /// ringing): tolerance 6%. Molteni's form drains the bottom layer: 0.842 and 0.840 of 981 Pa
-/// at 3 s; asserted below 0.95. Those are the paper's searches (`neighbors.skin = 0`). With
+/// at 3 s; asserted below 0.88. Those are the paper's searches (`neighbors.skin = 0`). With
 /// the lists kept across steps (the default skin) knn's lists are the exact N nearest, and
 /// without diffusion its floor pressure rings more: 7.30% (rcut 1.59%), tolerance 9%.
 #[test]
