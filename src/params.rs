@@ -325,7 +325,7 @@ pub const SKIN: Param = Param {
     ..param(
         "neighbors.skin",
         "skin",
-        "Lists kept across steps (Verlet lists): a build searches this share of rcut (rcut) or of rN (knn) farther, and steps filter the kept candidates until a particle has moved half of it; knn's kept lists are the exact N nearest. 0 searches afresh every step, as the paper does.",
+        "Lists kept across steps (Verlet lists): a build searches this share of rcut (rcut) or of rN (knn) farther, and steps filter the kept candidates until a particle has moved half of it; knn's kept lists are the exact N nearest. 0 (or below 0.001, too thin for the proof in f32) searches afresh every step, as the paper does.",
     )
 };
 

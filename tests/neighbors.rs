@@ -311,19 +311,9 @@ fn solver_lists_with_walls_equal_brute_force() {
                 };
                 d2(j) < r * r
             };
-            let want_f: Vec<u32> = (0..n)
-                .filter(|&j| j != i && near(j))
-                .map(|j| j as u32)
-                .collect();
-            let want_w: Vec<u32> = walls
-                .clone()
-                .filter(|&w| near(w))
-                .map(|w| w as u32)
-                .collect();
-            let mut got_f = sr.interactions.row(i).to_vec();
-            let mut got_w = sr.walls.row(i).to_vec();
-            got_f.sort_unstable();
-            got_w.sort_unstable();
+            let (want_f, want_w) = brute_partners(i, n, walls.clone(), near);
+            let got_f = sorted(sr.interactions.row(i));
+            let got_w = sorted(sr.walls.row(i));
             assert_eq!(got_f, want_f, "{method} {cf}: fluid partners of {i}");
             assert_eq!(got_w, want_w, "{method} {cf}: wall partners of {i}");
             wall_pairs += want_w.len();
@@ -444,6 +434,26 @@ fn kept_lists_equal_brute_force_at_every_step() {
     }
 }
 
+/// The O(n²) partners of row `i`: the fluid rows `0..n` other than `i`, and the walls,
+/// for which `near` holds, in index order.
+fn brute_partners(
+    i: usize,
+    n: usize,
+    walls: std::ops::Range<usize>,
+    near: impl Fn(usize) -> bool,
+) -> (Vec<u32>, Vec<u32>) {
+    let fluid = (0..n).filter(|&j| j != i && near(j)).map(|j| j as u32);
+    let walls = walls.filter(|&w| near(w)).map(|w| w as u32);
+    (fluid.collect(), walls.collect())
+}
+
+/// A list row in index order.
+fn sorted(row: &[u32]) -> Vec<u32> {
+    let mut v = row.to_vec();
+    v.sort_unstable();
+    v
+}
+
 /// The solver's current lists against an O(n²) search (see the test above).
 fn check_solver_lists(solver: &sphlab::solver::Solver, label: &str) {
     use sphlab::neighbors::Method;
@@ -461,19 +471,9 @@ fn check_solver_lists(solver: &sphlab::solver::Solver, label: &str) {
             let r = if knn { c[i].max(c[j]) } else { st.rcut };
             d2(j) < r * r
         };
-        let want_f: Vec<u32> = (0..n)
-            .filter(|&j| j != i && near(j))
-            .map(|j| j as u32)
-            .collect();
-        let want_w: Vec<u32> = walls
-            .clone()
-            .filter(|&w| near(w))
-            .map(|w| w as u32)
-            .collect();
-        let mut got_f = sr.interactions.row(i).to_vec();
-        let mut got_w = sr.walls.row(i).to_vec();
-        got_f.sort_unstable();
-        got_w.sort_unstable();
+        let (want_f, want_w) = brute_partners(i, n, walls.clone(), near);
+        let got_f = sorted(sr.interactions.row(i));
+        let got_w = sorted(sr.walls.row(i));
         assert_eq!(got_f, want_f, "{label}: fluid partners of {i}");
         assert_eq!(got_w, want_w, "{label}: wall partners of {i}");
         if knn {

@@ -51,6 +51,31 @@ pub struct Scratch {
     excess: Vec<f32>,
 }
 
+impl Scratch {
+    /// Size the directed lists (stride N−1) and the per-chunk candidates and reports for
+    /// `rows` rows (buffers are kept). Returns N−1, the row stride (at least 1) and the
+    /// number of chunks.
+    fn prepare(
+        &mut self,
+        directed: &mut DirectedLists,
+        rows: usize,
+        n: usize,
+    ) -> (usize, usize, usize) {
+        let m = n.saturating_sub(1); // others wanted
+        let sa = m.max(1);
+        let n_chunks = rows.div_ceil(CHUNK_ROWS);
+        directed.stride = m;
+        directed.indices.resize(n_chunks * CHUNK_ROWS * sa, 0);
+        directed.lens.resize(rows, 0);
+        if self.candidates.len() < n_chunks {
+            self.candidates.resize_with(n_chunks, Vec::new);
+        }
+        self.reports.clear();
+        self.reports.resize(n_chunks, KnnReport::default());
+        (m, sa, n_chunks)
+    }
+}
+
 /// Replace each dynamic row's cut-off by the weighted mean of its own and its N−1 nearest
 /// neighbours' cut-offs, weights `(1 − r²/c_i²)²` (1 for itself): a cut-off that no
 /// longer follows one neighbour (the N-th) but the neighbourhood. One pass, from the
@@ -102,17 +127,7 @@ pub(crate) fn select_nearest(
     let (grid, pos) = (q.grid, q.pos);
     let (layout, skip_far_cells) = (q.layout, q.skip_far_cells);
     let rows = layout.n_dynamic;
-    let m = n.saturating_sub(1); // others wanted
-    let sa = m.max(1);
-    let n_chunks = rows.div_ceil(CHUNK_ROWS);
-    directed.stride = m;
-    directed.indices.resize(n_chunks * CHUNK_ROWS * sa, 0);
-    directed.lens.resize(rows, 0);
-    if scratch.candidates.len() < n_chunks {
-        scratch.candidates.resize_with(n_chunks, Vec::new);
-    }
-    scratch.reports.clear();
-    scratch.reports.resize(n_chunks, KnnReport::default());
+    let (m, sa, n_chunks) = scratch.prepare(directed, rows, n);
     let cell = grid.cell_edge();
     let floor = 1e-3 * cell;
 
@@ -208,7 +223,7 @@ pub(crate) fn select_nearest(
 /// `rcut_i − reach_i` over the rows (infinite for a row with fewer than N−1 candidates):
 /// the caller compares it with the displacements since the candidates were found, which
 /// decides whether the selection is provably the true N nearest. `prefilter` is `s − 2δ`
-/// (skin less twice the largest displacement since the build).
+/// (skin less twice the largest displacement since the build) less a rounding margin.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn reselect(
     q: &Search<'_>,
@@ -223,17 +238,7 @@ pub(crate) fn reselect(
 ) -> (KnnReport, f32) {
     let (grid, pos) = (q.grid, q.pos);
     let rows = q.layout.n_dynamic;
-    let m = n.saturating_sub(1);
-    let sa = m.max(1);
-    let n_chunks = rows.div_ceil(CHUNK_ROWS);
-    directed.stride = m;
-    directed.indices.resize(n_chunks * CHUNK_ROWS * sa, 0);
-    directed.lens.resize(rows, 0);
-    if scratch.candidates.len() < n_chunks {
-        scratch.candidates.resize_with(n_chunks, Vec::new);
-    }
-    scratch.reports.clear();
-    scratch.reports.resize(n_chunks, KnnReport::default());
+    let (m, sa, n_chunks) = scratch.prepare(directed, rows, n);
     scratch.excess.clear();
     scratch.excess.resize(n_chunks, f32::NEG_INFINITY);
     let cell = grid.cell_edge();

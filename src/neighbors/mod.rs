@@ -105,9 +105,11 @@ pub struct NeighborSettings {
     pub neighbors: usize,
     /// The constant cut-off radius of `rcut` mode (m).
     pub rcut: f32,
-    /// Cell edge as a multiple of `rcut` (rcut mode) or of `rN` (knn mode, eq. 2).
+    /// Cell edge as a multiple of `rcut` (rcut mode; of `rcut + s` with kept lists, so that
+    /// a build still scans 27 cells) or of `rN` (knn mode, eq. 2).
     pub cell_factor: f32,
-    /// knn only: widen the search where needed so lists equal the true N nearest.
+    /// knn only: widen the search where needed so lists equal the true N nearest (kept
+    /// lists are exact whatever this says).
     pub exact: bool,
     /// knn only: replace each cut-off radius by a weighted average of its own and its N
     /// nearest neighbours' (one pass), so that it no longer follows a single neighbour.
@@ -119,6 +121,11 @@ pub struct NeighborSettings {
     /// (knn); 0 searches afresh every step, as the paper does.
     pub skin: f32,
 }
+
+/// The thinnest skin (as a share of rcut or rN) that keeps lists: the proofs of
+/// [`verlet`] need a margin well above the rounding of f32 distances, so thinner skins
+/// search afresh every step.
+pub const MIN_SKIN: f32 = 1e-3;
 
 /// The radius of a sphere holding `n` particle volumes: `4/3·π·r³ = N·V` (paper eq. 2).
 pub fn radius_for_count(n: usize, particle_volume: f32) -> f32 {
@@ -146,8 +153,12 @@ impl NeighborSettings {
         }
     }
 
-    /// The skin `s` of kept lists in metres: `skin·rcut` (rcut) or `skin·rN` (knn).
+    /// The skin `s` of kept lists in metres: `skin·rcut` (rcut) or `skin·rN` (knn); 0 below
+    /// [`MIN_SKIN`].
     pub fn skin_length(&self, particle_volume: f32) -> f32 {
+        if self.skin < MIN_SKIN {
+            return 0.0;
+        }
         match self.method {
             Method::Rcut => self.skin * self.rcut,
             Method::Knn => self.skin * self.r_n(particle_volume),
@@ -321,7 +332,13 @@ impl NeighborSearch {
                         .for_each(|(r, &c)| *r = r.max(c) + skin);
                     let off = layout.static_offset;
                     reach[off..off + layout.n_static].fill(static_cut + skin);
-                    let far = reach.iter().fold(0.0_f32, |a, &r| a.max(r));
+                    // Live rows only: retired slots keep the reach of an older build.
+                    let far = reach[..n_dyn]
+                        .par_iter()
+                        .with_min_len(4096)
+                        .copied()
+                        .reduce(|| 0.0, f32::max)
+                        .max(static_cut + skin);
                     let rings = rings_for(far, self.grid.cell_edge());
                     knn::union_lists(
                         &q,

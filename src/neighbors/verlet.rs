@@ -35,6 +35,18 @@ struct Key {
     static_epoch: u64,
 }
 
+impl Key {
+    fn new(settings: NeighborSettings, layout: Layout, static_epoch: u64) -> Self {
+        Key {
+            settings,
+            n_dynamic: layout.n_dynamic,
+            static_offset: layout.static_offset,
+            n_static: layout.n_static,
+            static_epoch,
+        }
+    }
+}
+
 /// The kept candidate lists and what decides whether a step may use them.
 #[derive(Clone, Debug, Default)]
 pub struct Verlet {
@@ -49,8 +61,8 @@ pub struct Verlet {
     anchor: Vec<Vec3A>,
     key: Option<Key>,
     /// Largest displacement of a dynamic point since the last build (m), as last checked.
-    pub moved: f32,
-    /// Steps whose lists came from a full search (every step without a skin).
+    pub(crate) moved: f32,
+    /// Full searches: every step's without a skin, and the solver's first, before step 1.
     pub builds: u64,
     /// Steps whose lists came from the kept candidates.
     pub reuses: u64,
@@ -80,13 +92,7 @@ impl Verlet {
     ) {
         self.anchor.clear();
         self.anchor.extend_from_slice(&pos[..layout.n_dynamic]);
-        self.key = Some(Key {
-            settings,
-            n_dynamic: layout.n_dynamic,
-            static_offset: layout.static_offset,
-            n_static: layout.n_static,
-            static_epoch,
-        });
+        self.key = Some(Key::new(settings, layout, static_epoch));
         self.moved = 0.0;
     }
 
@@ -100,19 +106,11 @@ impl Verlet {
         static_epoch: u64,
         skin: f32,
     ) -> bool {
-        let layout = q.layout;
-        let key = Key {
-            settings,
-            n_dynamic: layout.n_dynamic,
-            static_offset: layout.static_offset,
-            n_static: layout.n_static,
-            static_epoch,
-        };
-        if skin <= 0.0 || self.key != Some(key) {
+        if skin <= 0.0 || self.key != Some(Key::new(settings, q.layout, static_epoch)) {
             return false;
         }
         let grid = q.grid;
-        let n = layout.n_dynamic;
+        let n = q.layout.n_dynamic;
         // Non-finite or outside the grid counts as infinitely far: the point must be
         // retired or re-binned, which only a build does.
         let moved = q.pos[..n]

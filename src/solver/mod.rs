@@ -807,7 +807,9 @@ impl Solver {
 
     /// Evaluate the scenario's probes at the current state (time counted under `stats`).
     pub fn evaluate_probes(&mut self) -> Vec<f64> {
-        let max_cutoff = self.stats().cutoff_max;
+        // On kept lists the cells hold the points as they were at the last build: a point
+        // within the cut-off now was within it plus its displacement then.
+        let max_cutoff = self.stats().cutoff_max + self.search.verlet.moved;
         let t = Instant::now();
         let input = probes::ProbeInput {
             particles: &self.particles,

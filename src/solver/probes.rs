@@ -25,7 +25,7 @@ pub struct Probes {
 pub struct ProbeInput<'a> {
     /// Particles.
     pub particles: &'a Particles,
-    /// Cell grid (cell-ordered fluid).
+    /// Cell grid, filled at the last list build (points may have moved since).
     pub grid: &'a CellGrid,
     /// Particle spacing.
     pub spacing: f32,
@@ -37,7 +37,7 @@ pub struct ProbeInput<'a> {
     pub kernel: KernelKind,
     /// Gravity, for the hydrostatic head between a particle and a pressure probe.
     pub gravity: Vec3A,
-    /// Largest fluid cut-off radius.
+    /// Largest fluid cut-off radius, plus the largest displacement since the grid was filled.
     pub max_cutoff: f32,
     /// Cumulative number of particles that left through openings.
     pub outflow: usize,

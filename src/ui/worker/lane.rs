@@ -77,13 +77,18 @@ impl Lane {
 /// One-line description of neighbour settings, for events.
 pub fn describe(s: &NeighborSettings, dx: f32) -> String {
     let v = dx * dx * dx;
+    let kept = if s.skin_length(v) > 0.0 {
+        format!(", kept lists, skin {}", s.skin)
+    } else {
+        String::new()
+    };
     match s.method {
         Method::Rcut => format!(
-            "rcut (rcut = {:.5} m, cell factor {})",
+            "rcut (rcut = {:.5} m, cell factor {}{kept})",
             s.rcut, s.cell_factor
         ),
         Method::Knn => format!(
-            "knn (N = {}, rN = {:.5} m, cell factor {}{})",
+            "knn (N = {}, rN = {:.5} m, cell factor {}{}{kept})",
             s.neighbors,
             s.r_n(v),
             s.cell_factor,
