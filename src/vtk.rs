@@ -234,4 +234,18 @@ impl Observer for VtkSeries {
             self.clock.wrote(solver);
         }
     }
+
+    fn save(&mut self) -> Vec<u8> {
+        bincode::serialize(&(&self.clock, &self.frames)).expect("the series' state serialises")
+    }
+
+    fn restore(&mut self, state: &[u8], _solver: &mut Solver) -> Result<(), String> {
+        let (clock, frames) = bincode::deserialize(state)
+            .map_err(|e| format!("the ParaView series' saved state: {e}"))?;
+        self.clock = clock;
+        self.frames = frames;
+        // Frames written after the checkpoint leave the index; the resumed run writes them
+        // again.
+        self.write_index()
+    }
 }

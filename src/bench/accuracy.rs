@@ -13,7 +13,7 @@
 //! order of convergence is taken between successive resolutions.
 
 use super::{PAPER_VARIANTS, Variant, configure, machine};
-use crate::driver::{self, Control, End, Series};
+use crate::driver::{Control, End, Series};
 use crate::report::plot::{self, Line, Scale};
 use crate::report::table::Table;
 use crate::scenario::Scenario;
@@ -21,7 +21,6 @@ use crate::solver::Solver;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::time::Instant;
 
 /// The Martin & Moyce data shipped with sphlab.
 pub const MARTIN_MOYCE: &str = include_str!("../../benches/data/martin_moyce_1952.csv");
@@ -190,6 +189,7 @@ pub fn run(
     variants: &[Variant],
     threads: usize,
     out: &Path,
+    store: Option<&super::store::RunStore>,
 ) -> Result<String, String> {
     let mut resolutions = resolutions.to_vec();
     resolutions.sort_unstable();
@@ -210,16 +210,14 @@ pub fn run(
             s.neighbors.rcut = None; // matched to N by eq. (2) at each resolution
             s.spacing = (a / res as f64) as f32;
             s.output.sample_interval = end / 400.0;
-            let mut solver = Solver::new(s.setup());
             let ctl = Control {
                 end: End::Time(end),
                 sample_interval: end / 400.0,
                 stop: Arc::new(AtomicBool::new(false)),
             };
-            let mut series = Series::for_solver(&solver);
-            let t0 = Instant::now();
-            let o = driver::run(&mut solver, &ctl, &mut series, &mut []);
-            let wall = t0.elapsed().as_secs_f64();
+            let label = format!("a{res}-{}", v.label);
+            let f = super::store::run(store, &label, &s, || Solver::new(s.setup()), &ctl, &mut [])?;
+            let (solver, series, o, wall) = (f.solver, f.series, f.outcome, f.wall);
             // A blow-up is a result, not an error: it is reported in the table, and the
             // errors are taken over the reference points the run reached.
             let stopped = o.blew_up.map(|b| {

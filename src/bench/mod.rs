@@ -8,6 +8,7 @@ pub mod scaling;
 pub mod skip;
 pub mod spheric;
 pub mod still;
+pub mod store;
 pub mod stress;
 pub mod timing;
 pub mod zero_energy;

@@ -7,14 +7,13 @@
 //! the tables and plots of runs that took an hour without running them again.
 
 use super::machine;
-use crate::driver::{self, Control, End, Series};
+use crate::driver::{Control, End};
 use crate::neighbors::Method;
 use crate::report::plot::{self, Line, Panel};
 use crate::report::table::Table;
 use crate::scenario;
 use crate::solver::Solver;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// The measured series shipped with sphlab (benches/data/spheric_test2, see its README),
 /// compiled in so that the study runs from any folder.
@@ -427,6 +426,8 @@ pub struct Plan {
     pub end: Option<f64>,
     /// Overrides for every run.
     pub sets: Vec<String>,
+    /// Where runs are kept, to skip the finished and resume a cut one (`None`: run all).
+    pub store: Option<super::store::RunStore>,
 }
 
 /// Run one method at one spacing to the end (or to a stop signal).
@@ -436,38 +437,40 @@ pub fn run_one(plan: &Plan, method: Method, spacing: f32) -> Result<Run, String>
     sets.push(format!("neighbors.method={}", method.name()));
     sets.push(format!("output.sample_interval={SAMPLE_INTERVAL}"));
     let s = scenario::load(&plan.scenario, &sets).map_err(|e| e.to_string())?;
-    let mut solver = Solver::new(s.setup());
     let end = plan.end.unwrap_or(s.time.end);
     let ctl = Control {
         end: End::Time(end),
         sample_interval: s.output.sample_interval,
         stop: crate::signals::stop_flag(),
     };
-    let mut series = Series::for_solver(&solver);
-    eprintln!(
-        "spheric: {} dx = {spacing} m: {} fluid + {} wall particles, to {end} s",
-        method.name(),
-        solver.particles.n_fluid,
-        solver.particles.n_wall
-    );
-    let placed: Vec<String> = solver
-        .probes
-        .specs()
-        .iter()
-        .zip(solver.probes.sensor_points())
-        .filter_map(|(p, x)| {
-            x.map(|x| format!("{} ({:.4}, {:.4}, {:.4})", p.name(), x.x, x.y, x.z))
-        })
-        .collect();
-    if !placed.is_empty() {
+    let label = format!("{}-{spacing}", method.name());
+    let make = || {
+        let solver = Solver::new(s.setup());
         eprintln!(
-            "spheric: sensors on the discretised faces: {}",
-            placed.join(", ")
+            "spheric: {} dx = {spacing} m: {} fluid + {} wall particles, to {end} s",
+            method.name(),
+            solver.particles.n_fluid,
+            solver.particles.n_wall
         );
-    }
-    let t0 = Instant::now();
-    let o = driver::run(&mut solver, &ctl, &mut series, &mut []);
-    let wall = t0.elapsed().as_secs_f64();
+        let placed: Vec<String> = solver
+            .probes
+            .specs()
+            .iter()
+            .zip(solver.probes.sensor_points())
+            .filter_map(|(p, x)| {
+                x.map(|x| format!("{} ({:.4}, {:.4}, {:.4})", p.name(), x.x, x.y, x.z))
+            })
+            .collect();
+        if !placed.is_empty() {
+            eprintln!(
+                "spheric: sensors on the discretised faces: {}",
+                placed.join(", ")
+            );
+        }
+        solver
+    };
+    let f = super::store::run(plan.store.as_ref(), &label, &s, make, &ctl, &mut [])?;
+    let (solver, series, o, wall) = (f.solver, f.series, f.outcome, f.wall);
     let failure = o
         .blew_up
         .map(|b| b.to_string())

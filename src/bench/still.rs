@@ -3,7 +3,7 @@
 //! from ρ0·g·d over the run, during the start-up transient and after it.
 
 use super::machine;
-use crate::driver::{self, Control, End, Series};
+use crate::driver::{Control, End};
 use crate::neighbors::Method;
 use crate::report::plot::{self, Line, Scale};
 use crate::report::table::Table;
@@ -13,7 +13,6 @@ use crate::sph::DensityDiffusion;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::time::Instant;
 
 /// The matrix of `bench still`.
 #[derive(Clone, Debug)]
@@ -28,6 +27,8 @@ pub struct StillPlan {
     pub end: f64,
     /// The start-up transient: deviations are reported before and after this time (s).
     pub settle: f64,
+    /// Where runs are kept, to skip the finished and resume a cut one (`None`: run all).
+    pub store: Option<super::store::RunStore>,
 }
 
 /// One run's floor pressure against ρ0·g·d.
@@ -80,18 +81,17 @@ pub fn run(
                 s.spacing = dx;
                 s.neighbors.method = method;
                 s.sph.density_diffusion = form;
-                let mut solver = Solver::new(s.setup());
-                let g = solver.params.gravity.length() as f64;
-                let expected = s.fluid.density as f64 * g * solver.fluid_height as f64;
                 let ctl = Control {
                     end: End::Time(plan.end),
                     sample_interval: 0.01,
                     stop: Arc::new(AtomicBool::new(false)),
                 };
-                let mut series = Series::for_solver(&solver);
-                let t0 = Instant::now();
-                let o = driver::run(&mut solver, &ctl, &mut series, &mut []);
-                let wall = t0.elapsed().as_secs_f64();
+                let label = format!("{dx}-{}-{}", method.name(), form.name());
+                let make = || Solver::new(s.setup());
+                let f = super::store::run(plan.store.as_ref(), &label, &s, make, &ctl, &mut [])?;
+                let (solver, series, o, wall) = (f.solver, f.series, f.outcome, f.wall);
+                let g = solver.params.gravity.length() as f64;
+                let expected = s.fluid.density as f64 * g * solver.fluid_height as f64;
                 let p = series.get("floor_pressure").unwrap_or(&[]);
                 let curve: Vec<(f64, f64)> = series
                     .time

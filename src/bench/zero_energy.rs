@@ -8,7 +8,7 @@
 use super::{accuracy, machine};
 use crate::analysis::spectrum::{Spectrum, power_spectrum};
 use crate::analysis::zero_energy;
-use crate::driver::{self, Control, End, Observer, Outcome, Series};
+use crate::driver::{Control, End, Observer};
 use crate::report::plot::{self, Line, Scale};
 use crate::report::table::Table;
 use crate::scenario::{self, Scenario};
@@ -16,7 +16,6 @@ use crate::solver::Solver;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::time::Instant;
 
 /// One column of the study: a label and its scenario overrides (registry keys or aliases).
 #[derive(Clone, Debug, PartialEq)]
@@ -87,6 +86,8 @@ pub struct StudyPlan {
     pub tracked: usize,
     /// Write a recording per run (the study blueprint) into the output folder.
     pub record: bool,
+    /// Where runs are kept, to skip the finished and resume a cut one (`None`: run all).
+    pub store: Option<super::store::RunStore>,
 }
 
 /// One run's measurements.
@@ -132,6 +133,7 @@ impl StudyRun {
 
 /// Follows a run: pressure noise every step, tracked particles' `p` and `z`, the cut-off
 /// field's roughness now and then.
+#[derive(serde::Serialize, serde::Deserialize)]
 struct Watch {
     ids: Vec<u32>,
     index: Vec<u32>,
@@ -208,6 +210,13 @@ impl Observer for Watch {
     fn stepped(&mut self, s: &mut Solver, _sampled: bool) {
         self.sample(s);
     }
+    fn save(&mut self) -> Vec<u8> {
+        bincode::serialize(self).expect("the watch serialises")
+    }
+    fn restore(&mut self, state: &[u8], _s: &mut Solver) -> Result<(), String> {
+        *self = bincode::deserialize(state).map_err(|e| format!("the watch's saved state: {e}"))?;
+        Ok(())
+    }
 }
 
 /// RMS of `c_i − ⟨c⟩_i` over the mean cut-off, `⟨c⟩_i` the Shepard kernel average of the
@@ -245,14 +254,15 @@ pub fn run_one(
     let text = toml::to_string(base).map_err(|e| e.to_string())?;
     let s = scenario::load::from_str(&text, &base.name, &v.sets)
         .map_err(|e| format!("variant `{}`: {e}", v.label))?;
-    let mut solver = Solver::new(s.setup());
     let ctl = Control {
         end: End::Time(plan.end.unwrap_or(s.time.end)),
         sample_interval: s.output.sample_interval.max(0.002),
         stop: Arc::new(AtomicBool::new(false)),
     };
-    let mut series = Series::for_solver(&solver);
-    let mut watch = Watch::new(&solver, plan.tracked);
+    let first = Solver::new(s.setup());
+    // The tracked particles are chosen on the initial state (a resumed or stored run
+    // restores the watch as it was).
+    let mut watch = Watch::new(&first, plan.tracked);
     let mut logger = if plan.record {
         let path = out.join(format!("{}-{}.rrd", s.name, v.label));
         let sinks = crate::logging::SinkOptions {
@@ -269,12 +279,13 @@ pub fn run_one(
     } else {
         None
     };
-    let t0 = Instant::now();
-    let o: Outcome = match &mut logger {
-        Some(l) => driver::run(&mut solver, &ctl, &mut series, &mut [&mut watch, l]),
-        None => driver::run(&mut solver, &ctl, &mut series, &mut [&mut watch]),
+    let label = format!("{}-{}", s.name, v.label);
+    let store = plan.store.as_ref().filter(|_| !plan.record);
+    let f = match &mut logger {
+        Some(l) => super::store::run(store, &label, &s, || first, &ctl, &mut [&mut watch, l])?,
+        None => super::store::run(store, &label, &s, || first, &ctl, &mut [&mut watch])?,
     };
-    let _ = t0.elapsed();
+    let (solver, series, o) = (f.solver, f.series, f.outcome);
     let f_zem = s.fluid.speed_of_sound as f64 / (2.0 * s.spacing as f64);
     let z_spectrum = spectrum_of(&watch.zt);
     if let Some(l) = &mut logger {

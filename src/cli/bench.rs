@@ -64,6 +64,22 @@ pub struct SphericArgs {
     /// Output folder.
     #[arg(long, default_value = "out/bench-spheric")]
     pub out: PathBuf,
+    /// Run every run again: ignore the finished runs and the checkpoint of a cut one kept
+    /// in OUT/.runs (without it the command skips the first and resumes the second).
+    #[arg(long)]
+    pub fresh: bool,
+    /// Wall-clock seconds between checkpoints of the run in progress (a kill loses at most
+    /// this much of it).
+    #[arg(long, value_name = "SECONDS", default_value_t = bench::store::CHECKPOINT_EVERY, value_parser = positive_seconds)]
+    pub checkpoint_every: f64,
+}
+
+/// A number of seconds > 0.
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("`{s}` is not a number of seconds > 0")),
+    }
 }
 
 /// `sphlab bench spheric`.
@@ -115,6 +131,7 @@ fn spheric(a: SphericArgs) -> Outcome {
         methods,
         end: a.end,
         sets: a.set.clone(),
+        store: Some(bench::store::RunStore::new(&a.out, a.fresh).every(a.checkpoint_every)),
     };
     let pool = thread_pool(a.threads)?;
     let threads = pool.current_num_threads();
@@ -168,6 +185,14 @@ pub struct ZeroEnergyArgs {
     /// Output folder.
     #[arg(long, default_value = "out/bench-zero-energy")]
     pub out: PathBuf,
+    /// Run every run again: ignore the finished runs and the checkpoint of a cut one kept
+    /// in OUT/.runs (without it the command skips the first and resumes the second).
+    #[arg(long)]
+    pub fresh: bool,
+    /// Wall-clock seconds between checkpoints of the run in progress (a kill loses at most
+    /// this much of it).
+    #[arg(long, value_name = "SECONDS", default_value_t = bench::store::CHECKPOINT_EVERY, value_parser = positive_seconds)]
+    pub checkpoint_every: f64,
 }
 
 /// `sphlab bench zero-energy`.
@@ -203,6 +228,9 @@ fn zero_energy(a: ZeroEnergyArgs) -> Outcome {
         end: a.end,
         tracked: a.tracked,
         record: a.record,
+        // A recorded run is not resumed: its recording would need continuing too.
+        store: (!a.record)
+            .then(|| bench::store::RunStore::new(&a.out, a.fresh).every(a.checkpoint_every)),
     };
     let pool = thread_pool(a.threads)?;
     let threads = pool.current_num_threads();
@@ -342,6 +370,14 @@ pub struct AccuracyArgs {
     /// Output folder.
     #[arg(long, default_value = "out/bench-accuracy")]
     pub out: PathBuf,
+    /// Run every run again: ignore the finished runs and the checkpoint of a cut one kept
+    /// in OUT/.runs (without it the command skips the first and resumes the second).
+    #[arg(long)]
+    pub fresh: bool,
+    /// Wall-clock seconds between checkpoints of the run in progress (a kill loses at most
+    /// this much of it).
+    #[arg(long, value_name = "SECONDS", default_value_t = bench::store::CHECKPOINT_EVERY, value_parser = positive_seconds)]
+    pub checkpoint_every: f64,
     /// Only redraw OUT/pareto.png from OUT/accuracy.csv of an earlier run.
     #[arg(long)]
     pub replot: bool,
@@ -378,6 +414,14 @@ pub struct StillArgs {
     /// Output folder.
     #[arg(long, default_value = "out/bench-still")]
     pub out: PathBuf,
+    /// Run every run again: ignore the finished runs and the checkpoint of a cut one kept
+    /// in OUT/.runs (without it the command skips the first and resumes the second).
+    #[arg(long)]
+    pub fresh: bool,
+    /// Wall-clock seconds between checkpoints of the run in progress (a kill loses at most
+    /// this much of it).
+    #[arg(long, value_name = "SECONDS", default_value_t = bench::store::CHECKPOINT_EVERY, value_parser = positive_seconds)]
+    pub checkpoint_every: f64,
 }
 
 /// `sphlab bench still`.
@@ -425,6 +469,7 @@ fn still(a: StillArgs) -> Outcome {
         forms,
         end: a.duration,
         settle: a.settle,
+        store: Some(bench::store::RunStore::new(&a.out, a.fresh).every(a.checkpoint_every)),
     };
     let pool = thread_pool(a.threads)?;
     let threads = pool.current_num_threads();
@@ -528,7 +573,16 @@ pub fn bench(cmd: BenchCommand) -> Outcome {
             let variants = variants(&a.variants).map_err(bad_input)?;
             written(
                 pool.install(|| {
-                    bench::accuracy::run(&s, &a.resolutions, &variants, threads, &a.out)
+                    let store =
+                        bench::store::RunStore::new(&a.out, a.fresh).every(a.checkpoint_every);
+                    bench::accuracy::run(
+                        &s,
+                        &a.resolutions,
+                        &variants,
+                        threads,
+                        &a.out,
+                        Some(&store),
+                    )
                 }),
                 &a.out,
             )

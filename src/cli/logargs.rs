@@ -5,7 +5,7 @@ use clap::Args;
 use std::path::PathBuf;
 
 /// Where and how a run is logged.
-#[derive(Args, Debug, Clone, Default)]
+#[derive(Args, Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct LogArgs {
     /// Start a Rerun viewer (or reuse a running one) and stream to it.
     #[arg(long)]
@@ -82,17 +82,29 @@ impl LogArgs {
     /// Open the recording stream (None when headless). Prints where a file goes and how
     /// to open it.
     pub fn open(&self, default_name: &str) -> Result<Option<rerun::RecordingStream>, String> {
+        Ok(self.open_file(default_name, None)?.map(|(rec, _)| rec))
+    }
+
+    /// As [`LogArgs::open`], with the file being written, and under a given recording id
+    /// (a resumed run continues its recording).
+    pub fn open_file(
+        &self,
+        default_name: &str,
+        recording_id: Option<String>,
+    ) -> Result<Option<(rerun::RecordingStream, Option<PathBuf>)>, String> {
         if self.headless {
             return Ok(None);
         }
-        let (rec, file) = logging::open_stream("sphlab", &self.sinks(), default_name)?;
-        if let Some(f) = file {
+        let mut sinks = self.sinks();
+        sinks.recording_id = recording_id;
+        let (rec, file) = logging::open_stream("sphlab", &sinks, default_name)?;
+        if let Some(f) = &file {
             eprintln!(
                 "recording to {}  (open it with: rerun {})",
                 f.display(),
                 f.display()
             );
         }
-        Ok(Some(rec))
+        Ok(Some((rec, file)))
     }
 }

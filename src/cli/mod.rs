@@ -182,9 +182,16 @@ impl Args for ParamFlags {
 /// Arguments of `sphlab run`.
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// Scenario and solver options.
+    /// Scenario file (e.g. scenarios/dam_break.toml); none with --resume.
+    #[arg(required_unless_present = "resume")]
+    pub scenario: Option<PathBuf>,
+    /// The registry's shorthand flags (`--method`, `--neighbors`, `--rcut`, …).
     #[command(flatten)]
-    pub solver: SolverArgs,
+    pub flags: ParamFlags,
+    /// Override any scenario key, e.g. --set fluid.speed_of_sound=30 (repeatable; see
+    /// `sphlab params`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// End, threads and summary file.
     #[command(flatten)]
     pub control: ControlArgs,
@@ -204,6 +211,50 @@ pub struct RunArgs {
     /// DIR/<scenario>_walls.vtu.
     #[arg(long, value_name = "DIR")]
     pub vtk: Option<PathBuf>,
+    /// Write a checkpoint of the whole state every SECONDS of wall-clock time, and when the
+    /// run ends or is stopped: `sphlab run --resume FILE` continues from it, bitwise as if
+    /// uninterrupted. A kill loses at most the interval.
+    #[arg(long, value_name = "SECONDS")]
+    pub checkpoint_every: Option<f64>,
+    /// The checkpoint file (default: recordings/<scenario>-<method>.ckpt).
+    #[arg(long, value_name = "FILE.ckpt")]
+    pub checkpoint: Option<PathBuf>,
+    /// Continue the run saved in this checkpoint: its scenario, flags, recording, ParaView
+    /// series and summary carry on. --threads, --quiet, --end/--steps (a later end),
+    /// --summary, --checkpoint-every and --checkpoint may be given again.
+    #[arg(long, value_name = "FILE.ckpt", conflicts_with_all = [
+        "scenario", "set", "no_skip", "vtk", "spawn", "connect", "save", "headless",
+        "log_every", "log_fps", "density_range",
+    ])]
+    pub resume: Option<PathBuf>,
+}
+
+impl RunArgs {
+    /// A run of a scenario file with `--set` overrides and default flags.
+    pub fn file(scenario: PathBuf, set: Vec<String>) -> RunArgs {
+        RunArgs {
+            scenario: Some(scenario),
+            flags: ParamFlags::default(),
+            set,
+            control: ControlArgs::default(),
+            quiet: false,
+            no_skip: false,
+            log: LogArgs::default(),
+            vtk: None,
+            checkpoint_every: None,
+            checkpoint: None,
+            resume: None,
+        }
+    }
+
+    /// The scenario and its overrides (`None` with --resume).
+    pub fn solver(&self) -> Option<SolverArgs> {
+        self.scenario.as_ref().map(|s| SolverArgs {
+            scenario: s.clone(),
+            flags: self.flags.clone(),
+            set: self.set.clone(),
+        })
+    }
 }
 
 /// When a run ends, on how many threads, and where its summary goes (`run` and `compare`).

@@ -3,7 +3,7 @@
 //! Without a display, or in a build without the `viewer` feature, it says so in one line and
 //! records the run to `recordings/` instead, as `sphlab run` does.
 
-use super::{LogArgs, RunArgs, SolverArgs};
+use super::{LogArgs, RunArgs};
 use crate::exit::{Outcome, bad_input};
 use crate::scenario;
 use clap::{Args, Parser};
@@ -225,17 +225,9 @@ pub(crate) fn saved_message(saved: &[PathBuf]) -> String {
 /// The fallback: `sphlab run SCENARIO` with the default recording (or `--save`).
 fn record(args: PanelArgs, path: PathBuf) -> Outcome {
     let log = log_args(&args);
-    let run = RunArgs {
-        solver: SolverArgs::file(path, args.set),
-        no_skip: false,
-        control: super::ControlArgs {
-            threads: args.threads,
-            ..super::ControlArgs::default()
-        },
-        quiet: false,
-        log,
-        vtk: None,
-    };
+    let mut run = RunArgs::file(path, args.set);
+    run.control.threads = args.threads;
+    run.log = log;
     super::run::run(run)
 }
 

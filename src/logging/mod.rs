@@ -27,7 +27,9 @@ pub mod colormap;
 pub mod sinks;
 
 pub use blueprint::{blueprint_compare, blueprint_single, blueprint_zero_energy, send_blueprint};
-pub use sinks::{SinkOptions, check_save_path, default_recording_path, open_stream};
+pub use sinks::{
+    SinkOptions, check_save_path, default_recording_path, open_stream, recording_id, replay_prefix,
+};
 
 use crate::analysis::zero_energy;
 use crate::driver::{FrameClock, Observer, Outcome};
@@ -95,6 +97,30 @@ pub struct RerunLogger {
     statics_done: bool,
     noise: Vec<f32>,
     errors: usize,
+    /// The .rrd file the stream writes, if any: a checkpoint notes how much of it is written.
+    file: Option<std::path::PathBuf>,
+}
+
+/// What a checkpoint keeps of a [`RerunLogger`]: its clocks and counters, and the bytes of
+/// the recording file written up to the checkpoint (the resumed run keeps those).
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+pub struct SavedLogger {
+    clock: FrameClock,
+    phase_sum: PhaseTimes,
+    phase_steps: u64,
+    last_retired: usize,
+    constant_cutoff: Option<f32>,
+    statics_done: bool,
+    errors: usize,
+    /// Bytes of the recording file at the checkpoint.
+    pub file_bytes: Option<u64>,
+}
+
+impl SavedLogger {
+    /// Decode what [`Observer::save`] gave.
+    pub fn decode(state: &[u8]) -> Result<SavedLogger, String> {
+        bincode::deserialize(state).map_err(|e| format!("the logger's saved state: {e}"))
+    }
 }
 
 fn rgb(c: [u8; 3]) -> Color {
@@ -120,7 +146,14 @@ impl RerunLogger {
             statics_done: false,
             noise: Vec::new(),
             errors: 0,
+            file: None,
         }
+    }
+
+    /// Note the .rrd file the stream writes, so that checkpoints record its length.
+    pub fn with_file(mut self, file: Option<std::path::PathBuf>) -> RerunLogger {
+        self.file = file;
+        self
     }
 
     /// The entity root.
@@ -494,5 +527,39 @@ impl Observer for RerunLogger {
         if let Err(e) = self.rec.flush_with_timeout(FLUSH_TIMEOUT) {
             eprintln!("sphlab: flushing the recording: {e}");
         }
+    }
+
+    fn save(&mut self) -> Vec<u8> {
+        // Everything logged so far reaches the file before its length is taken: the resumed
+        // run keeps exactly the frames up to the checkpoint.
+        let file_bytes = self.file.as_ref().and_then(|f| {
+            if let Err(e) = self.rec.flush_with_timeout(FLUSH_TIMEOUT) {
+                eprintln!("sphlab: flushing the recording for a checkpoint: {e}");
+            }
+            std::fs::metadata(f).ok().map(|m| m.len())
+        });
+        let s = SavedLogger {
+            clock: self.clock,
+            phase_sum: self.phase_sum,
+            phase_steps: self.phase_steps,
+            last_retired: self.last_retired,
+            constant_cutoff: self.constant_cutoff,
+            statics_done: self.statics_done,
+            errors: self.errors,
+            file_bytes,
+        };
+        bincode::serialize(&s).expect("the logger's state serialises")
+    }
+
+    fn restore(&mut self, state: &[u8], _solver: &mut Solver) -> Result<(), String> {
+        let s = SavedLogger::decode(state)?;
+        self.clock = s.clock;
+        self.phase_sum = s.phase_sum;
+        self.phase_steps = s.phase_steps;
+        self.last_retired = s.last_retired;
+        self.constant_cutoff = s.constant_cutoff;
+        self.statics_done = s.statics_done;
+        self.errors = s.errors;
+        Ok(())
     }
 }

@@ -23,6 +23,8 @@ pub struct SinkOptions {
     pub recording_dir: PathBuf,
     /// No stream at all.
     pub headless: bool,
+    /// The recording id (default: a new one); a resumed run keeps its recording's.
+    pub recording_id: Option<String>,
 }
 
 impl Default for SinkOptions {
@@ -33,6 +35,7 @@ impl Default for SinkOptions {
             save: None,
             recording_dir: PathBuf::from("recordings"),
             headless: false,
+            recording_id: None,
         }
     }
 }
@@ -175,8 +178,13 @@ pub fn open_stream(
 ) -> Result<(RecordingStream, Option<PathBuf>), String> {
     let app = rerun::ApplicationId::try_new(app_id.to_string())
         .map_err(|e| format!("invalid application id {app_id:?}: {e}"))?;
-    let builder =
-        || RecordingStreamBuilder::new(app.clone()).recording_name(default_name.to_string());
+    let builder = || {
+        let b = RecordingStreamBuilder::new(app.clone()).recording_name(default_name.to_string());
+        match &opts.recording_id {
+            Some(id) => b.recording_id(id.clone()),
+            None => b,
+        }
+    };
     if opts.headless {
         let rec = builder()
             .enabled(false)
@@ -248,6 +256,56 @@ pub fn open_stream(
         (None, None) => unreachable!("a file is chosen when there is no live sink"),
     };
     Ok((rec, file))
+}
+
+/// The recording id of a stream (what a checkpoint keeps so that a resumed run continues
+/// the same recording).
+pub fn recording_id(rec: &RecordingStream) -> Option<String> {
+    rec.store_info().map(|i| i.recording_id().to_string())
+}
+
+/// Continue a recording from the first `bytes` of the file `from` (a recording cut at a
+/// checkpoint): every message of that part goes into `rec` again, under `rec`'s recording,
+/// and the frames written after the checkpoint are left out (the resumed run logs them
+/// anew). Returns the messages replayed.
+pub fn replay_prefix(from: &Path, bytes: u64, rec: &RecordingStream) -> Result<usize, String> {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::LogMsg;
+    use std::io::Read;
+    let shown = from.display();
+    let file = std::fs::File::open(from)
+        .map_err(|e| format!("cannot read the recording `{shown}` to continue it: {e}"))?;
+    let len = file.metadata().map(|m| m.len()).unwrap_or(0);
+    if len < bytes {
+        return Err(format!(
+            "the recording `{shown}` holds {len} bytes, fewer than the {bytes} written at the checkpoint: it was changed since"
+        ));
+    }
+    let reader = std::io::BufReader::new(file.take(bytes));
+    let own = rec
+        .store_info()
+        .map(|i| i.store_id)
+        .ok_or("the recording stream is disabled")?;
+    let decoder = DecoderApp::decode_eager(reader)
+        .map_err(|e| format!("the recording `{shown}` cannot be read: {e}"))?;
+    let mut n = 0;
+    for msg in decoder {
+        let mut msg = msg.map_err(|e| {
+            format!("the recording `{shown}` cannot be read after {n} messages: {e}")
+        })?;
+        if msg.store_id().is_recording() {
+            // The stream announced its own recording already.
+            if matches!(msg, LogMsg::SetStoreInfo(_)) {
+                continue;
+            }
+            msg.set_store_id(own.clone());
+        }
+        rec.record_msg(msg);
+        n += 1;
+    }
+    rec.flush_with_timeout(super::FLUSH_TIMEOUT)
+        .map_err(|e| format!("cannot write the continued recording: {e}"))?;
+    Ok(n)
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@ mod common;
 mod support;
 
 mod benchmarks;
+mod checkpoint;
 mod cli_errors;
 mod cli_recording;
 mod consistency;

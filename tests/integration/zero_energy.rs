@@ -83,6 +83,7 @@ fn noise(sets: &str) -> f64 {
         end: Some(0.6),
         tracked: 8,
         record: false,
+        store: None,
     };
     let v = Case::parse(&format!("v:{sets}")).unwrap();
     let r = run_one(&base, &v, &plan, Path::new(".")).expect("run");

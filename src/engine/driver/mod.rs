@@ -1,6 +1,8 @@
 //! Running a solver to its end: the step loop, time-series sampling, interruption, and
 //! the observer hooks through which loggers watch the solver between steps.
 
+use serde::{Deserialize, Serialize};
+pub mod checkpoint;
 pub(crate) mod params;
 
 use crate::solver::{BlowUp, Solver};
@@ -8,7 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// When a run ends.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum End {
     /// At this simulated time (s).
     Time(f64),
@@ -17,7 +19,7 @@ pub enum End {
 }
 
 /// How a run ended.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
     /// Reached its end condition.
     pub completed: bool,
@@ -37,12 +39,21 @@ pub trait Observer {
     fn stepped(&mut self, _solver: &mut Solver, _sampled: bool) {}
     /// At the end, whatever the outcome.
     fn finished(&mut self, _solver: &mut Solver, _outcome: &Outcome) {}
+    /// Its own state, for a checkpoint (see [`checkpoint`]); nothing by default.
+    fn save(&mut self) -> Vec<u8> {
+        Vec::new()
+    }
+    /// Take up the state `save` gave, instead of `started`, when a run resumes from a
+    /// checkpoint.
+    fn restore(&mut self, _state: &[u8], _solver: &mut Solver) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// When an observer that writes frames (the Rerun logger, the VTK series) writes one: at the
 /// start, then every `every` steps (if `every > 0`) or every `1/fps` simulated seconds, and at
 /// the end of the run.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct FrameClock {
     every: u64,
     fps: f64,
@@ -95,7 +106,7 @@ impl FrameClock {
 }
 
 /// Sampled time series of a run: built-in statistics and the scenario's probes.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Series {
     /// Column names, in order.
     pub names: Vec<String>,

@@ -8,6 +8,7 @@
 //! compute `d² = (dx² + dy²) + dz²` in this order and without fused multiply-adds, which is
 //! exactly what glam's `Vec3A::length_squared` computes, so the lists are bitwise the same
 //! whichever runs (and the same as the brute-force references in [`super::brute`]).
+use serde::{Deserialize, Serialize};
 
 use super::Layout;
 use glam::Vec3A;
@@ -54,7 +55,7 @@ impl Simd {
 /// One candidate of the knn selection: squared distance and point index. `repr(C)` because
 /// the AVX-512 path writes the pairs as interleaved lanes.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Candidate {
     /// Squared distance to the query point.
     pub d2: f32,
@@ -63,11 +64,13 @@ pub struct Candidate {
 }
 
 /// The positions, one array per coordinate, and the implementation that tests them.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Filter {
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
+    /// Not saved: a restored search uses what the machine it runs on offers.
+    #[serde(skip, default = "Simd::detect")]
     simd: Simd,
     /// The static group held: (grid static epoch, offset, count).
     statics: Option<(u64, usize, usize)>,

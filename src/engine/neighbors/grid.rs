@@ -5,6 +5,7 @@
 //! cell's points are contiguous in memory and three cells adjacent along x form one
 //! contiguous run. Two groups of points share the grid: *dynamic* points (fluid), re-sorted
 //! every step, and *static* points (walls), sorted once whenever the grid changes.
+use serde::{Deserialize, Serialize};
 
 use crate::par;
 use glam::Vec3A;
@@ -26,7 +27,7 @@ pub(crate) const OUTSIDE: u32 = u32::MAX;
 pub(crate) const PARALLEL_SORT_MIN: usize = 100_000;
 
 /// A uniform cell grid over an axis-aligned box.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CellGrid {
     lo: Vec3A,
     cell: f32,
@@ -41,6 +42,7 @@ pub struct CellGrid {
     /// Scratch: each point's provisional rank in its cell.
     rank: Vec<u32>,
     /// Scratch: per-cell counters of the counting sort.
+    #[serde(skip)]
     counters: par::Counters,
     /// Scratch: sums of blocks of cells for the scan.
     block_sums: Vec<u32>,

@@ -1,6 +1,7 @@
 //! Constant number of neighbours (methods B and C): the N nearest points from the 27 cells
 //! around a point, found by partial selection (`select_nth_unstable_by`, never a full sort).
 //! A point's cut-off radius is the distance to the farthest of its N.
+use serde::{Deserialize, Serialize};
 
 use super::filter::Candidate;
 use super::lists::CHUNK_ROWS;
@@ -10,7 +11,7 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 /// The N−1 nearest *other* points of each dynamic row, `stride = N − 1` slots per row.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct DirectedLists {
     stride: usize,
     indices: Vec<u32>,
@@ -42,7 +43,7 @@ impl DirectedLists {
 }
 
 /// Per-chunk buffers kept between steps.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Scratch {
     candidates: Vec<Vec<Candidate>>,
     reports: Vec<KnnReport>,

@@ -1,13 +1,14 @@
 //! Flat (CSR) neighbour lists: one `offsets` array and one `indices` array, built in
 //! parallel in fixed-size chunks of rows whose buffers are kept between steps, so a warmed-up
 //! step allocates nothing and the result does not depend on the thread count.
+use serde::{Deserialize, Serialize};
 
 use rayon::prelude::*;
 
 /// Rows handled by one parallel task; fixed so that results are deterministic.
 pub(crate) const CHUNK_ROWS: usize = 256;
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct ChunkBuf {
     indices: Vec<u32>,
     counts: Vec<u32>,
@@ -16,7 +17,7 @@ struct ChunkBuf {
 }
 
 /// Neighbour lists in compressed sparse row form.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct NeighborLists {
     offsets: Vec<u32>,
     indices: Vec<u32>,

@@ -98,7 +98,7 @@ impl Method {
 }
 
 /// The neighbour settings of a run. `neighbors` counts the particle itself, as in eq. (2).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NeighborSettings {
     /// The method.
     pub method: Method,
@@ -188,7 +188,7 @@ pub struct Layout {
 }
 
 /// What the `knn` search reports every step (paper §3.3).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct KnnReport {
     /// Dynamic points with fewer than N candidates in their 27 cells.
     pub fewer_than_n: usize,
@@ -209,7 +209,7 @@ impl KnnReport {
 }
 
 /// Both methods behind one interface, with every buffer kept between steps.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct NeighborSearch {
     /// Current settings (may change between steps).
     pub settings: NeighborSettings,

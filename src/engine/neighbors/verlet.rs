@@ -20,13 +20,14 @@
 //! Points are not reordered by cell between builds (collecting runs at builds only), walls
 //! never move, and a build is forced by anything that changes what the lists index: other
 //! settings, another set of points, walls binned again, a point outside the grid.
+use serde::{Deserialize, Serialize};
 
 use super::{Layout, NeighborLists, NeighborSettings, Search};
 use glam::Vec3A;
 use rayon::prelude::*;
 
 /// What a build's lists were made for; a step may keep them only for the same.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 struct Key {
     settings: NeighborSettings,
     n_dynamic: usize,
@@ -48,7 +49,7 @@ impl Key {
 }
 
 /// The kept candidate lists and what decides whether a step may use them.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Verlet {
     /// Dynamic candidates of each dynamic point (within the search radius plus the skin).
     pub(crate) fluid: NeighborLists,

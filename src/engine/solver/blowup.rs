@@ -1,11 +1,11 @@
 //! Blow-up detection: a run stops at the first step where the state is unphysical, with
 //! one message naming the step, time, particle, quantity and the likely cause.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Why and where a run blew up.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BlowUp {
     /// Step number.
     pub step: u64,
@@ -38,7 +38,7 @@ impl fmt::Display for BlowUp {
 }
 
 /// Thresholds of the detector.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Limits {
     /// Largest plausible speed (m/s).
     pub max_speed: f32,

@@ -77,7 +77,7 @@ pub enum Where {
 }
 
 /// Tank geometry.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Geometry {
     /// Interior lower corner.
     pub tank_min: Vec3A,

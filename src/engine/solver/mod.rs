@@ -6,6 +6,7 @@
 //! phase is a file of its own: `moving.rs`, `collecting.rs`, `neighbors.rs`,
 //! `force_density.rs` and `checks.rs` (the `stats` phase: next time step, statistics,
 //! blow-up checks).
+use serde::{Deserialize, Serialize};
 
 pub(crate) mod blowup;
 mod checks;
@@ -50,7 +51,7 @@ use crate::neighbors::lists::CHUNK_ROWS;
 pub const OVER_TOP: u8 = u8::MAX;
 
 /// Per-chunk counts of the moving phase.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
 struct MoveCounts {
     leaked: usize,
     over_top: usize,
@@ -58,7 +59,7 @@ struct MoveCounts {
 }
 
 /// Reusable buffers, so a warmed-up step allocates nothing.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct Scratch {
     perm: Vec<u32>,
     v3: Vec<Vec3A>,
@@ -79,7 +80,7 @@ struct Scratch {
 }
 
 /// A weakly compressible SPH solver with a switchable neighbour search.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Solver {
     /// Physical and numerical constants (may change between steps).
     pub params: SphParams,

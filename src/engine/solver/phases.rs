@@ -1,6 +1,6 @@
 //! The five timed phases of a step, named as in the paper (§6).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::ops::{AddAssign, Index, IndexMut};
 
 /// A phase of the solver loop.
@@ -44,7 +44,7 @@ pub const PHASE_NAMES: [&str; 5] = [
 ];
 
 /// Seconds spent in each phase (of one step, or summed over a run), indexed by [`Phase`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhaseTimes([f64; 5]);
 
 impl PhaseTimes {

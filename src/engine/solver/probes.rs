@@ -93,8 +93,9 @@ impl Probe {
 const FRONT_MIN_COUNT: u32 = 3;
 
 /// The probes of a run and their scratch space.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Probes {
+    #[serde(with = "specs_as_toml")]
     specs: Vec<Probe>,
     /// Where each pressure sensor on a face measures: on the discretised face.
     points: Vec<Option<Vec3A>>,
@@ -103,6 +104,32 @@ pub struct Probes {
     discs: Vec<Vec<(Vec3A, f64)>>,
     bins: Vec<(u32, f32)>,
     values: Vec<f64>,
+}
+
+/// Probe specs in a checkpoint: as the TOML text of the scenario's `[[probes]]`, because
+/// the tagged form of [`Probe`] needs a self-describing format and a checkpoint's is not.
+mod specs_as_toml {
+    use super::Probe;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize, Deserialize)]
+    struct Specs {
+        probes: Vec<Probe>,
+    }
+
+    pub fn serialize<S: Serializer>(specs: &[Probe], s: S) -> Result<S::Ok, S::Error> {
+        let text = toml::to_string(&Specs {
+            probes: specs.to_vec(),
+        })
+        .map_err(serde::ser::Error::custom)?;
+        s.serialize_str(&text)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Probe>, D::Error> {
+        let text = String::deserialize(d)?;
+        let specs: Specs = toml::from_str(&text).map_err(serde::de::Error::custom)?;
+        Ok(specs.probes)
+    }
 }
 
 /// What the probes look at.

@@ -3,10 +3,10 @@
 //! benchmark (`sphlab bench skip`) can measure what they save. Results of the fluid that stays
 //! in the domain do not depend on the switch.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Which unneeded work to skip.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Skips {
     /// Retire fluid particles that leave the domain (the side gap's outflow): they are no
     /// longer moved, searched, computed or logged. Off: they stay active, binned into the

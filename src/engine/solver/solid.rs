@@ -2,12 +2,13 @@
 //! box or a closed mesh, and the solver reads to tell a leak through an obstacle's walls.
 
 use glam::{Vec3, Vec3A};
+use serde::{Deserialize, Serialize};
 
 /// One triangle of an obstacle's surface (m).
 pub type Triangle = [Vec3; 3];
 
 /// Which lattice sites an obstacle covers, on a block of the lattice around its bounds.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Solid {
     /// Lattice index (relative to the tank's first site) of the block's first site.
     pub origin: [i64; 3],

@@ -1,11 +1,12 @@
 //! Particle storage as structure of arrays. Fluid particles come first, walls after them,
 //! in one index space shared with the neighbour lists: `0..n_active` are the active fluid
 //! particles in cell order, `n_active..n_fluid` the retired ones, `n_fluid..` the walls.
+use serde::{Deserialize, Serialize};
 
 use glam::Vec3A;
 
 /// All particle fields.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Particles {
     /// Positions (fluid and walls).
     pub pos: Vec<Vec3A>,

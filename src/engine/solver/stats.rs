@@ -5,10 +5,10 @@ use super::state::Particles;
 use crate::neighbors::lists::CHUNK_ROWS;
 use crate::neighbors::{KnnReport, Method, NeighborSearch};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Statistics of one step, over the active fluid particles.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StepStats {
     /// Step number (after the step).
     pub step: u64,
@@ -54,7 +54,7 @@ pub struct StepStats {
 }
 
 /// The worst particles of a step, for blow-up messages.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
 pub struct Worst {
     /// Index (current order) of a particle with a non-finite field, if any.
     pub non_finite: Option<usize>,
@@ -65,7 +65,7 @@ pub struct Worst {
 }
 
 /// Per-chunk partial sums.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct Partial {
     ke: f64,
     pe: f64,

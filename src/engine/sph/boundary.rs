@@ -7,6 +7,7 @@
 //!
 //! For no-slip walls the same pass extrapolates the velocity the viscous terms see,
 //! `v_w = 2·v_wall − Σ v_f W_wf / Σ W_wf` (Adami, Hu & Adams 2012; the walls are at rest).
+use serde::{Deserialize, Serialize};
 
 use super::forces::{Fields, PairKernel};
 use super::{Slip, SphParams, eos};
@@ -15,7 +16,7 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 /// What the fluid sees of one wall particle.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub(crate) struct WallState {
     /// Pressure (Pa).
     pub pressure: f32,

@@ -116,7 +116,12 @@ impl<'de> Deserialize<'de> for DensityDiffusion {
                 DensityDiffusion::from_name(v).ok_or_else(|| E::unknown_variant(v, NAMES))
             }
         }
-        d.deserialize_any(V)
+        // A binary checkpoint is not self-describing: it holds the name.
+        if d.is_human_readable() {
+            d.deserialize_any(V)
+        } else {
+            d.deserialize_str(V)
+        }
     }
 }
 

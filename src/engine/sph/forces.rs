@@ -5,6 +5,7 @@
 //! With per-particle cut-off radii (`knn`) the kernel and its gradient are symmetrised,
 //! `W_ij = (W(r_ij, rcut_i) + W(r_ij, rcut_j))/2` (paper eq. 1), so that `∇_i W_ij = −∇_j W_ji`
 //! and every pair exerts equal and opposite forces.
+use serde::{Deserialize, Serialize};
 
 use super::diffusion::{self, DensityDiffusion, Diffusion};
 use super::kernel::{CubicSpline, Kernel, KernelKind, WendlandC2};
@@ -148,7 +149,7 @@ pub(crate) struct Support<'a> {
 /// factor `g_ij = (dW_ij/dr)/r_ij`, so that `∇_i W_ij = x_ij·g_ij`, aligned with the entries
 /// of the fluid and wall lists. Positions do not change between the two passes, so the
 /// distance and the kernel are evaluated once per pair and step.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub(crate) struct PairCache {
     /// `g_ij` of the fluid partners.
     pub fluid: Vec<f32>,
@@ -171,7 +172,7 @@ impl PairCache {
 
 /// The neighbour fields a pair loop reads, packed so that one pair costs two 16-byte loads:
 /// `xr[j] = (x_j, ρ_j)` and `vp[j] = (v_j, p_j/ρ_j²)`, indexed like the particles.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub(crate) struct Packed {
     /// Position and density.
     pub xr: Vec<Vec4>,

@@ -21,6 +21,7 @@
 //! the continuity density equal to what summation would give as the cut-offs move. Walls
 //! keep a fixed cut-off and feel no force. Where a cut-off is floored (fewer than N
 //! candidates) it does not follow a neighbour and gets no term.
+use serde::{Deserialize, Serialize};
 
 use super::Kernel;
 use super::forces::{Fields, Partners};
@@ -46,7 +47,7 @@ macro_rules! with_kernel {
 pub(crate) use with_kernel;
 
 /// Per-particle values of the grad-h terms, kept between steps (no allocation in a step).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub(crate) struct GradH {
     /// The N-th neighbour `k(i)`, or `u32::MAX` where the cut-off does not follow one.
     kth: Vec<u32>,

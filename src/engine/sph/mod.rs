@@ -145,7 +145,7 @@ impl Shifting {
 }
 
 /// Physical and numerical constants of a run.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SphParams {
     /// Rest density ρ0 (kg/m³).
     pub rho0: f32,

@@ -1,7 +1,8 @@
 //! Adaptive time step: CFL (acoustic), force and viscous criteria.
 
+use serde::{Deserialize, Serialize};
 /// Extremes gathered during the force pass that bound the next step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub(crate) struct StepBounds {
     /// Largest |a| of a fluid particle.
     pub max_accel: f32,

@@ -26,6 +26,7 @@
 //! extrapolated from the fluid (Adami et al. 2012, hydrostatic head included) and the wall
 //! velocity of the slip condition (no slip: `2v_wall − ṽ`; free slip: the fluid particle's
 //! mirror image in the wall's normal).
+use serde::{Deserialize, Serialize};
 
 use super::diffusion::Diffusion;
 use super::eos;
@@ -43,7 +44,7 @@ pub fn pressure_jump(du: f32, rho0: f32, c0: f32) -> f32 {
 
 /// The continuity equation's Riemann term, `ρ_i V_j (p_i − p_j)/(ρ0 c0) (e·∇_i W_ij)`, as a
 /// form of the density pass; fluid and wall partners.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct Zhang2017 {
     /// ρ0.
     pub rho0: f32,
