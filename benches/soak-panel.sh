@@ -6,22 +6,24 @@
 #   benches/soak-panel.sh [DURATION_S] [INTERVAL_S] [-- extra panel flags, e.g. --memory-limit 1GB]
 #
 # Needs a viewer build (`cargo build`; the script uses target/debug/sphlab or $SPHLAB) and
-# `apt-get install xvfb mesa-vulkan-drivers`. Writes out/soak/rss.csv (t_s, rss_mb).
+# `apt-get install xvfb mesa-vulkan-drivers`. Writes out/soak/rss.csv (t_s, rss_mb), or
+# $SOAK_OUT/rss.csv; SOAK_SCREEN sets the virtual screen (default 1920x1080), SOAK_DISPLAY its
+# number (default 97).
 set -euo pipefail
 DURATION=${1:-1200}
 INTERVAL=${2:-10}
 shift $(( $# >= 2 ? 2 : $# ))
 [ "${1:-}" = "--" ] && shift
 BIN=${SPHLAB:-target/debug/sphlab}
-OUT=out/soak
+OUT=${SOAK_OUT:-out/soak}
 mkdir -p "$OUT"
 command -v Xvfb >/dev/null || { echo "soak: Xvfb is not installed (apt-get install xvfb mesa-vulkan-drivers)" >&2; exit 2; }
 [ -x "$BIN" ] || { echo "soak: $BIN not found; run cargo build first" >&2; exit 2; }
-Xvfb :97 -screen 0 1920x1080x24 >/dev/null 2>&1 &
+Xvfb ":${SOAK_DISPLAY:-97}" -screen 0 "${SOAK_SCREEN:-1920x1080}x24" >/dev/null 2>&1 &
 XPID=$!
 trap 'kill $XPID 2>/dev/null || true' EXIT
 sleep 2
-SPHLAB_MEMORY_LOG=1 DISPLAY=:97 WGPU_BACKEND=${WGPU_BACKEND:-vulkan} "$BIN" panel "$@" > "$OUT/panel.log" 2>&1 &
+SPHLAB_MEMORY_LOG=1 DISPLAY=":${SOAK_DISPLAY:-97}" WGPU_BACKEND=${WGPU_BACKEND:-vulkan} "$BIN" panel "$@" > "$OUT/panel.log" 2>&1 &
 PID=$!
 echo "t_s,rss_mb" > "$OUT/rss.csv"
 start=$(date +%s)

@@ -96,6 +96,9 @@ pub struct PanelArgs {
     #[arg(long, value_name = "LIMIT", default_value = DEFAULT_MEMORY_LIMIT, value_parser = MemoryLimit::parse)]
     pub memory_limit: MemoryLimit,
     /// Write a screenshot of the whole window to FILE.png and close (after --screenshot-steps).
+    /// The window's size in points, WIDTHxHEIGHT (default 1600x1000).
+    #[arg(long, value_name = "WxH", value_parser = parse_window_size)]
+    pub window_size: Option<[u32; 2]>,
     #[arg(long, value_name = "FILE.png", hide = true)]
     pub screenshot: Option<PathBuf>,
     /// Steps the solver takes before the screenshot.
@@ -171,6 +174,7 @@ pub fn panel(args: PanelArgs) -> Outcome {
                 screenshot: args.screenshot.clone(),
                 screenshot_after_steps: args.screenshot_steps,
                 screenshot_switch_at: args.screenshot_switch_at,
+                window_size: args.window_size.map(|[w, h]| [w as f32, h as f32]),
             };
             match ui::run_app(scenario, w, app) {
                 Ok(saved) => {
@@ -222,6 +226,21 @@ pub(crate) fn saved_message(saved: &[PathBuf]) -> String {
     }
 }
 
+/// `--window-size 1280x800`: each side 200 to 10,000 points.
+fn parse_window_size(s: &str) -> Result<[u32; 2], String> {
+    let bad = || {
+        format!("`{s}`: give the size as WIDTHxHEIGHT in points, each 200 to 10000, e.g. 1280x800")
+    };
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let side = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|v| (200..=10_000).contains(v))
+    };
+    Ok([side(w).ok_or_else(bad)?, side(h).ok_or_else(bad)?])
+}
+
 /// The fallback: `sphlab run SCENARIO` with the default recording (or `--save`).
 fn record(args: PanelArgs, path: PathBuf) -> Outcome {
     let log = log_args(&args);
@@ -234,6 +253,15 @@ fn record(args: PanelArgs, path: PathBuf) -> Outcome {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn window_sizes_parse_and_absurd_ones_are_refused() {
+        assert_eq!(parse_window_size("1280x800"), Ok([1280, 800]));
+        assert_eq!(parse_window_size("640X480"), Ok([640, 480]));
+        for bad in ["1280", "0x800", "1280x", "axb", "100000x800"] {
+            assert!(parse_window_size(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn memory_limits_parse_as_rerun_writes_them() {

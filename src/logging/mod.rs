@@ -557,8 +557,11 @@ impl Observer for RerunLogger {
         self.phase_sum = s.phase_sum;
         self.phase_steps = s.phase_steps;
         self.last_retired = s.last_retired;
-        self.constant_cutoff = s.constant_cutoff;
-        self.statics_done = s.statics_done;
+        // What was logged once lives in the part of the file the resumed run keeps; a run
+        // without that file (a live viewer only) logs it again.
+        let kept = s.file_bytes.is_some();
+        self.constant_cutoff = s.constant_cutoff.filter(|_| kept);
+        self.statics_done = s.statics_done && kept;
         self.errors = s.errors;
         Ok(())
     }

@@ -26,6 +26,8 @@ pub struct AppOptions {
     pub screenshot_after_steps: u64,
     /// Before a screenshot, switch run A to the other method at this step (shows a switch).
     pub screenshot_switch_at: Option<u64>,
+    /// The window's inner size in points (`None`: 1600 × 1000).
+    pub window_size: Option<[f32; 2]>,
 }
 
 /// Why the window could not be shown.
@@ -63,6 +65,8 @@ struct PanelApp {
     /// The screenshot that closes the window once written.
     screenshot: Option<PathBuf>,
     frames: u32,
+    /// Frames drawn since the last memory log line.
+    drawn: u64,
     requested: bool,
     closing: bool,
     /// Set by SIGINT, SIGTERM or SIGHUP.
@@ -174,12 +178,14 @@ impl eframe::App for PanelApp {
             let m = re_memory::MemoryUse::capture();
             let mb = |b: Option<u64>| b.map_or(-1.0, |b| b as f64 / 1e6);
             eprintln!(
-                "memory: counted {:.0} MB, resident {:.0} MB, limit {}",
+                "memory: counted {:.0} MB, resident {:.0} MB, limit {}, {:.1} frames/s drawn",
                 mb(m.counted),
                 mb(m.resident),
-                self.viewer.app_options().memory_limit
+                self.viewer.app_options().memory_limit,
+                self.drawn as f64 / t.elapsed().as_secs_f64()
             );
             self.memory_log = Some(std::time::Instant::now());
+            self.drawn = 0;
         }
     }
 
@@ -187,6 +193,7 @@ impl eframe::App for PanelApp {
         if self.closing {
             return;
         }
+        self.drawn += 1;
         egui::Panel::right("sphlab_panel")
             .default_size(340.0)
             .resizable(true)
@@ -265,7 +272,7 @@ pub fn run_app(
         .viewport
         .with_app_id("sphlab_panel")
         .with_title(title.clone())
-        .with_inner_size([1600.0, 1000.0]);
+        .with_inner_size(app.window_size.unwrap_or([1600.0, 1000.0]));
     native_options.persist_window = false;
     if let Some(p) = &app.screenshot {
         let _ = std::fs::remove_file(p);
@@ -319,6 +326,7 @@ pub fn run_app(
                 rx,
                 screenshot,
                 frames: 0,
+                drawn: 0,
                 requested: false,
                 closing: false,
                 stop,
