@@ -393,3 +393,46 @@ fn a_benchmark_run_resumes_when_cut_and_is_read_back_when_finished() {
         assert_eq!(d.origin, Origin::Fresh);
     });
 }
+
+#[test]
+fn bench_still_run_again_reads_its_finished_runs_back() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/hydrostatic.toml");
+    let run = |extra: &[&str]| {
+        let out = sphlab(dir.path())
+            .args(["bench", "still"])
+            .arg(&scene)
+            .args([
+                "--spacings",
+                "0.02",
+                "--methods",
+                "rcut,knn",
+                "--forms",
+                "fourtakas",
+            ])
+            .args([
+                "--duration",
+                "0.3",
+                "--settle",
+                "0.1",
+                "--out",
+                "o",
+                "--threads",
+                "1",
+            ])
+            .args(extra)
+            .output()
+            .expect("runs");
+        let e = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(out.status.success(), "{e}");
+        let csv = std::fs::read_to_string(dir.path().join("o/still.csv")).expect("csv");
+        (e, csv)
+    };
+    let (e1, csv1) = run(&[]);
+    assert!(!e1.contains("read back"), "{e1}");
+    let (e2, csv2) = run(&[]);
+    assert_eq!(e2.matches("finished before, read back").count(), 2, "{e2}");
+    assert_eq!(csv1, csv2, "the stored runs give the same table");
+    let (e3, _) = run(&["--fresh"]);
+    assert!(!e3.contains("read back"), "{e3}");
+}
