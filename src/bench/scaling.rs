@@ -34,6 +34,11 @@ pub struct ScalingPlan {
     /// round: a burst of load from the machine's neighbours then spoils one round of one
     /// thread count, not the speed-up.
     pub rounds: usize,
+    /// Time a developed flow: each configuration first runs untimed to this simulated time
+    /// (s), kept in OUT/.runs so that the next invocation starts from it; `None` = from rest.
+    pub from: Option<f64>,
+    /// Ignore the developed states kept in OUT/.runs.
+    pub fresh: bool,
 }
 
 /// One measured configuration.
@@ -111,13 +116,20 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
         for v in &plan.variants {
             let rcut = crate::scenario::calibration::Matching::Theory.rcut_for(&s0, plan.n);
             let s = configure(&s0, v, plan.n, rcut);
+            let start = match plan.from {
+                Some(t) => Some(developed(&s, v.label, target, t, plan, out)?),
+                None => None,
+            };
             let mut runs = Vec::new();
             for &threads in &plan.threads {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()
                     .map_err(|e| e.to_string())?;
-                let mut solver = pool.install(|| Solver::new(s.setup()));
+                let mut solver = match &start {
+                    Some(s) => s.clone(),
+                    None => pool.install(|| Solver::new(s.setup())),
+                };
                 // A first sample sets how many steps fill `min_time`.
                 let probe =
                     pool.install(|| time_steps(&mut solver, plan.warmup, plan.steps.min(5)))?;
@@ -178,6 +190,42 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
         }
     }
     report(base, plan, &points, out)
+}
+
+/// The state of a configuration at simulated time `t`: run untimed on all cores through the
+/// benchmarks' run store, so that a second invocation (or one cut and started again) takes it
+/// from OUT/.runs instead of running it again.
+fn developed(
+    s: &Scenario,
+    label: &str,
+    target: usize,
+    t: f64,
+    plan: &ScalingPlan,
+    out: &Path,
+) -> Result<Solver, String> {
+    use crate::driver::{Control, End};
+    let store = super::store::RunStore::new(out, plan.fresh);
+    let ctl = Control {
+        end: End::Time(t),
+        sample_interval: t,
+        stop: crate::signals::stop_flag(),
+    };
+    let key = store.key(&format!("{label}-{target}-to-{t}"), s, &ctl);
+    let f = store.run(&key, || Solver::new(s.setup()), &ctl, &mut [])?;
+    if let Some(b) = f.outcome.blew_up {
+        return Err(format!("the run to the developed flow blew up: {b}"));
+    }
+    if f.outcome.interrupted {
+        return Err(format!(
+            "stopped on the way to t = {t} s at t = {:.4} s; run again to resume",
+            f.solver.time
+        ));
+    }
+    eprintln!(
+        "bench scaling: {label} at t = {:.4} s ({} steps, {:.0} s to get there)",
+        f.solver.time, f.solver.step, f.wall
+    );
+    Ok(f.solver)
 }
 
 fn report(
@@ -295,7 +343,7 @@ fn report(
         Scale::LogLog,
     )?;
     let md = format!(
-        "# bench scaling: {}\n\nMachine: {}; N = {}; {} warm-up + at least {} timed steps and \
+        "# bench scaling: {}\n\nMachine: {}; N = {}; {}; {} warm-up + at least {} timed steps and \
          at least {:.0} s of stepping per point and round; {} round(s), the thread counts of a \
          size and method taking turns, each point the fastest of its rounds (the threads table \
          also gives the median and range of the speed-ups of the rounds, each from a pair of \
@@ -304,6 +352,10 @@ fn report(
         base.name,
         machine(),
         plan.n,
+        match plan.from {
+            Some(t) => format!("a developed flow: each point's steps start at t = {t} s"),
+            None => "from rest".to_string(),
+        },
         plan.warmup,
         plan.steps,
         plan.min_time,

@@ -275,6 +275,14 @@ pub struct ScalingArgs {
     /// round, so that a burst of load elsewhere on the machine does not skew the speed-up.
     #[arg(long, default_value_t = 1)]
     pub rounds: usize,
+    /// Time a developed flow: first run each configuration untimed to this simulated time
+    /// (s; e.g. 0.2 on the dam break, where the front hits the far wall and lists rebuild
+    /// often). The states are kept in OUT/.runs for the next invocation.
+    #[arg(long, value_name = "T", value_parser = positive_seconds)]
+    pub from: Option<f64>,
+    /// Run the developed states again instead of reading them from OUT/.runs.
+    #[arg(long)]
+    pub fresh: bool,
     /// Output folder.
     #[arg(long, default_value = "out/bench-scaling")]
     pub out: PathBuf,
@@ -796,6 +804,8 @@ fn scaling(a: ScalingArgs) -> Outcome {
         steps: a.steps,
         min_time: a.min_time,
         rounds: a.rounds,
+        from: a.from,
+        fresh: a.fresh,
     };
     written(bench::scaling::run(&s, &plan, &a.out), &a.out)
 }

@@ -202,10 +202,13 @@ fn scaling_with_rounds_reports_every_thread_count() {
         steps: 2,
         min_time: 0.0,
         rounds: 2,
+        from: None,
+        fresh: false,
     };
     let out = tempfile::tempdir().unwrap();
     let md = scaling::run(&s, &plan, out.path()).unwrap();
     assert!(md.contains("2 round(s)"), "{md}");
+    assert!(md.contains("from rest"), "{md}");
     let threads = std::fs::read_to_string(out.path().join("threads.md")).unwrap();
     let rows: Vec<&str> = threads.lines().filter(|l| l.contains("| A |")).collect();
     assert_eq!(rows.len(), 1, "{threads}");
@@ -222,4 +225,47 @@ fn scaling_with_rounds_reports_every_thread_count() {
     assert!(cells.iter().all(|x| *x > 0.0 && x.is_finite()), "{threads}");
     let (median, lo, hi) = (cells[3], cells[4], cells[5]);
     assert!(lo <= median && median <= hi, "{threads}");
+}
+
+/// `bench scaling --from T` times a developed flow: the points start at t = T (the state is
+/// kept in OUT/.runs and read back by the next invocation), and the report says so.
+#[test]
+fn scaling_from_a_developed_flow_starts_at_that_time_and_keeps_the_state() {
+    use sphlab::bench::scaling;
+    let s = scenario::load(
+        Path::new("scenarios/dam_break.toml"),
+        &["spacing=0.02".into()],
+    )
+    .unwrap();
+    let plan = scaling::ScalingPlan {
+        fluid: vec![300],
+        variants: PAPER_VARIANTS[..1].to_vec(),
+        threads: vec![1],
+        n: 35,
+        warmup: 1,
+        steps: 2,
+        min_time: 0.0,
+        rounds: 1,
+        from: Some(0.05),
+        fresh: false,
+    };
+    let out = tempfile::tempdir().unwrap();
+    let md = scaling::run(&s, &plan, out.path()).unwrap();
+    assert!(md.contains("steps start at t = 0.05 s"), "{md}");
+    let kept: Vec<_> = std::fs::read_dir(out.path().join(".runs"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().extension().is_some_and(|x| x == "done"))
+        .collect();
+    assert_eq!(kept.len(), 1, "the developed state is kept");
+    // Again: the same table of particles, read from the kept state.
+    let md2 = scaling::run(&s, &plan, out.path()).unwrap();
+    let rows = |m: &str| {
+        m.lines()
+            .filter(|l| l.contains("| A |"))
+            .map(|l| l.split('|').take(3).collect::<String>())
+            .collect::<Vec<_>>()
+    };
+    assert!(!rows(&md).is_empty(), "{md}");
+    assert_eq!(rows(&md), rows(&md2));
 }
