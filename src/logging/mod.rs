@@ -88,6 +88,16 @@ pub struct RerunLogger {
     rec: RecordingStream,
     run: String,
     opts: LogOptions,
+    /// Clocks and counters: what a checkpoint keeps.
+    state: LoggerState,
+    noise: Vec<f32>,
+    /// The .rrd file the stream writes, if any: a checkpoint notes how much of it is written.
+    file: Option<std::path::PathBuf>,
+}
+
+/// A logger's clocks and counters.
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+struct LoggerState {
     clock: FrameClock,
     phase_sum: PhaseTimes,
     phase_steps: u64,
@@ -95,23 +105,14 @@ pub struct RerunLogger {
     /// rcut (method, value) for which the constant cut-off colouring was logged.
     constant_cutoff: Option<f32>,
     statics_done: bool,
-    noise: Vec<f32>,
     errors: usize,
-    /// The .rrd file the stream writes, if any: a checkpoint notes how much of it is written.
-    file: Option<std::path::PathBuf>,
 }
 
 /// What a checkpoint keeps of a [`RerunLogger`]: its clocks and counters, and the bytes of
 /// the recording file written up to the checkpoint (the resumed run keeps those).
 #[derive(Debug, serde::Serialize, serde::Deserialize)]
 pub struct SavedLogger {
-    clock: FrameClock,
-    phase_sum: PhaseTimes,
-    phase_steps: u64,
-    last_retired: usize,
-    constant_cutoff: Option<f32>,
-    statics_done: bool,
-    errors: usize,
+    state: LoggerState,
     /// Bytes of the recording file at the checkpoint.
     pub file_bytes: Option<u64>,
 }
@@ -138,14 +139,16 @@ impl RerunLogger {
             rec,
             run: run.into().trim_matches('/').to_string(),
             opts,
-            clock: FrameClock::new(opts.every, opts.fps),
-            phase_sum: PhaseTimes::default(),
-            phase_steps: 0,
-            last_retired: 0,
-            constant_cutoff: None,
-            statics_done: false,
+            state: LoggerState {
+                clock: FrameClock::new(opts.every, opts.fps),
+                phase_sum: PhaseTimes::default(),
+                phase_steps: 0,
+                last_retired: 0,
+                constant_cutoff: None,
+                statics_done: false,
+                errors: 0,
+            },
             noise: Vec::new(),
-            errors: 0,
             file: None,
         }
     }
@@ -177,10 +180,10 @@ impl RerunLogger {
 
     fn check(&mut self, r: rerun::RecordingStreamResult<()>) {
         if let Err(e) = r {
-            if self.errors == 0 {
+            if self.state.errors == 0 {
                 eprintln!("sphlab: rerun logging failed: {e}");
             }
-            self.errors += 1;
+            self.state.errors += 1;
         }
     }
 
@@ -224,7 +227,7 @@ impl RerunLogger {
     }
 
     fn log_statics(&mut self, solver: &Solver) {
-        self.statics_done = true;
+        self.state.statics_done = true;
         let r = self
             .rec
             .log_static(self.run.clone(), &ViewCoordinates::RIGHT_HAND_Z_UP());
@@ -353,14 +356,14 @@ impl RerunLogger {
 
     /// Log one frame of the solver's current state.
     pub fn log_frame(&mut self, solver: &mut Solver) {
-        if !self.statics_done {
+        if !self.state.statics_done {
             self.log_statics(solver);
         }
         // The probes' time goes into the `stats` phase of this step: count it too.
         let before = solver.phases[Phase::Stats];
         let probes = solver.evaluate_probes();
-        if self.phase_steps > 0 {
-            self.phase_sum[Phase::Stats] += solver.phases[Phase::Stats] - before;
+        if self.state.phase_steps > 0 {
+            self.state.phase_sum[Phase::Stats] += solver.phases[Phase::Stats] - before;
         }
         self.set_time(solver);
         let run = self.run.clone();
@@ -402,11 +405,12 @@ impl RerunLogger {
         let settings = solver.search.settings;
         let log_cutoff = match settings.method {
             Method::Knn => {
-                self.constant_cutoff = None;
+                self.state.constant_cutoff = None;
                 true
             }
             Method::Rcut => {
-                self.constant_cutoff != Some(settings.rcut) || !solver.skips.constant_cutoff_once
+                self.state.constant_cutoff != Some(settings.rcut)
+                    || !solver.skips.constant_cutoff_once
             }
         };
         if log_cutoff {
@@ -414,7 +418,7 @@ impl RerunLogger {
             let r = self.rec.log(format!("{run}/cutoff"), &pts);
             self.check(r);
             if settings.method == Method::Rcut {
-                self.constant_cutoff = Some(settings.rcut);
+                self.state.constant_cutoff = Some(settings.rcut);
             }
         } else {
             // rcut, unchanged: the points move, their (single) cut-off colour stays.
@@ -457,34 +461,34 @@ impl RerunLogger {
         }
 
         // Phase timings, averaged over the steps since the previous frame.
-        if self.phase_steps > 0 {
-            let k = self.phase_steps as f64;
-            let avg = self.phase_sum;
+        if self.state.phase_steps > 0 {
+            let k = self.state.phase_steps as f64;
+            let avg = self.state.phase_sum;
             for (ph, t) in avg.iter() {
                 self.scalar(&format!("timing/{}", ph.name()), 1e3 * t / k);
             }
         }
-        self.phase_sum = PhaseTimes::default();
-        self.phase_steps = 0;
+        self.state.phase_sum = PhaseTimes::default();
+        self.state.phase_steps = 0;
 
         // Retirements since the previous frame.
-        if solver.retired > self.last_retired {
+        if solver.retired > self.state.last_retired {
             let text = format!(
                 "{} particle(s) retired (left the domain or the tank); {} in total, {} active",
-                solver.retired - self.last_retired,
+                solver.retired - self.state.last_retired,
                 solver.retired,
                 solver.particles.n_active
             );
-            self.last_retired = solver.retired;
+            self.state.last_retired = solver.retired;
             self.log_event(solver, &text, level::INFO);
         }
-        self.clock.wrote(solver);
+        self.state.clock.wrote(solver);
     }
 }
 
 impl Observer for RerunLogger {
     fn started(&mut self, solver: &mut Solver) {
-        self.last_retired = solver.retired;
+        self.state.last_retired = solver.retired;
         self.log_event(
             solver,
             &format!(
@@ -499,15 +503,15 @@ impl Observer for RerunLogger {
     }
 
     fn stepped(&mut self, solver: &mut Solver, _sampled: bool) {
-        self.phase_sum += solver.phases;
-        self.phase_steps += 1;
-        if self.clock.due(solver) {
+        self.state.phase_sum += solver.phases;
+        self.state.phase_steps += 1;
+        if self.state.clock.due(solver) {
             self.log_frame(solver);
         }
     }
 
     fn finished(&mut self, solver: &mut Solver, outcome: &Outcome) {
-        if !self.clock.written_at(solver.step) {
+        if !self.state.clock.written_at(solver.step) {
             self.log_frame(solver);
         }
         if let Some(b) = &outcome.blew_up {
@@ -539,13 +543,7 @@ impl Observer for RerunLogger {
             std::fs::metadata(f).ok().map(|m| m.len())
         });
         let s = SavedLogger {
-            clock: self.clock,
-            phase_sum: self.phase_sum,
-            phase_steps: self.phase_steps,
-            last_retired: self.last_retired,
-            constant_cutoff: self.constant_cutoff,
-            statics_done: self.statics_done,
-            errors: self.errors,
+            state: self.state,
             file_bytes,
         };
         bincode::serialize(&s).expect("the logger's state serialises")
@@ -553,16 +551,13 @@ impl Observer for RerunLogger {
 
     fn restore(&mut self, state: &[u8], _solver: &mut Solver) -> Result<(), String> {
         let s = SavedLogger::decode(state)?;
-        self.clock = s.clock;
-        self.phase_sum = s.phase_sum;
-        self.phase_steps = s.phase_steps;
-        self.last_retired = s.last_retired;
+        self.state = s.state;
         // What was logged once lives in the part of the file the resumed run keeps; a run
         // without that file (a live viewer only) logs it again.
-        let kept = s.file_bytes.is_some();
-        self.constant_cutoff = s.constant_cutoff.filter(|_| kept);
-        self.statics_done = s.statics_done && kept;
-        self.errors = s.errors;
+        if s.file_bytes.is_none() {
+            self.state.constant_cutoff = None;
+            self.state.statics_done = false;
+        }
         Ok(())
     }
 }

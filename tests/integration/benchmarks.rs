@@ -183,28 +183,41 @@ fn the_stress_map_marks_runs_that_completed_outside_the_physical_band() {
     assert!(r[3].stable(), "a noisy run still completed");
 }
 
-/// `bench scaling` with rounds: both thread counts are measured, the report says how many
-/// rounds ran, and every point has a positive step time and speed-up.
-#[test]
-fn scaling_with_rounds_reports_every_thread_count() {
-    use sphlab::bench::scaling;
+/// The coarse dam break and a `bench scaling` plan of about 300 fluid particles, method A.
+fn tiny_scaling(
+    threads: Vec<usize>,
+    rounds: usize,
+    from: Option<f64>,
+) -> (
+    sphlab::scenario::Scenario,
+    sphlab::bench::scaling::ScalingPlan,
+) {
     let s = scenario::load(
         Path::new("scenarios/dam_break.toml"),
         &["spacing=0.02".into()],
     )
     .unwrap();
-    let plan = scaling::ScalingPlan {
+    let plan = sphlab::bench::scaling::ScalingPlan {
         fluid: vec![300],
         variants: PAPER_VARIANTS[..1].to_vec(),
-        threads: vec![1, 2],
+        threads,
         n: 35,
         warmup: 1,
         steps: 2,
         min_time: 0.0,
-        rounds: 2,
-        from: None,
+        rounds,
+        from,
         fresh: false,
     };
+    (s, plan)
+}
+
+/// `bench scaling` with rounds: both thread counts are measured, the report says how many
+/// rounds ran, and every point has a positive step time and speed-up.
+#[test]
+fn scaling_with_rounds_reports_every_thread_count() {
+    use sphlab::bench::scaling;
+    let (s, plan) = tiny_scaling(vec![1, 2], 2, None);
     let out = tempfile::tempdir().unwrap();
     let md = scaling::run(&s, &plan, out.path()).unwrap();
     assert!(md.contains("2 round(s)"), "{md}");
@@ -232,23 +245,7 @@ fn scaling_with_rounds_reports_every_thread_count() {
 #[test]
 fn scaling_from_a_developed_flow_starts_at_that_time_and_keeps_the_state() {
     use sphlab::bench::scaling;
-    let s = scenario::load(
-        Path::new("scenarios/dam_break.toml"),
-        &["spacing=0.02".into()],
-    )
-    .unwrap();
-    let plan = scaling::ScalingPlan {
-        fluid: vec![300],
-        variants: PAPER_VARIANTS[..1].to_vec(),
-        threads: vec![1],
-        n: 35,
-        warmup: 1,
-        steps: 2,
-        min_time: 0.0,
-        rounds: 1,
-        from: Some(0.05),
-        fresh: false,
-    };
+    let (s, plan) = tiny_scaling(vec![1], 1, Some(0.05));
     let out = tempfile::tempdir().unwrap();
     let md = scaling::run(&s, &plan, out.path()).unwrap();
     assert!(md.contains("steps start at t = 0.05 s"), "{md}");
