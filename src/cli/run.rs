@@ -198,6 +198,13 @@ fn prepare_resume(
     Ok((p, pool, log_opts))
 }
 
+/// Where `--resume` keeps a recording while it copies the part up to the checkpoint.
+fn part_of(file: &Path) -> PathBuf {
+    let mut moved = file.as_os_str().to_owned();
+    moved.push(".part");
+    PathBuf::from(moved)
+}
+
 /// Open the recording of a run; a resumed one first takes up the part of its file written
 /// up to the checkpoint. Returns the logger and the file.
 fn open_logger(
@@ -206,7 +213,7 @@ fn open_logger(
 ) -> Result<Option<(RerunLogger, Option<PathBuf>)>, Error> {
     let method = p.solver.search.settings.method.name();
     let name = format!("{}-{method}", p.scenario.name);
-    let Some((_, resume)) = &p.resumed else {
+    let Some((states, _)) = &p.resumed else {
         let Some((rec, file)) = p.front.log.open_file(&name, None).map_err(bad_input)? else {
             return Ok(None);
         };
@@ -221,11 +228,9 @@ fn open_logger(
         let logger = RerunLogger::new(rec, method, log_opts).with_file(file.clone());
         return Ok(Some((logger, file)));
     };
-    let _ = resume;
-    let saved = p
-        .resumed
-        .as_ref()
-        .and_then(|(obs, _)| obs.get(1))
+    // The observers are the progress bar, then the logger.
+    let saved = states
+        .get(1)
         .map(|s| logging::SavedLogger::decode(s))
         .transpose()
         .map_err(bad_input)?;
@@ -236,9 +241,7 @@ fn open_logger(
         p.front.log.save.clone(),
         saved.as_ref().and_then(|s| s.file_bytes),
     ) {
-        let mut moved = file.as_os_str().to_owned();
-        moved.push(".part");
-        let moved = PathBuf::from(moved);
+        let moved = part_of(&file);
         if !moved.exists() {
             std::fs::rename(&file, &moved).map_err(|e| {
                 bad_input(format!(
@@ -346,9 +349,7 @@ pub fn run(args: RunArgs) -> Outcome {
                     if let (Some(c), Some(file)) = (&checkpoints, &part)
                         && c.error.is_none()
                     {
-                        let mut moved = file.as_os_str().to_owned();
-                        moved.push(".part");
-                        let _ = std::fs::remove_file(PathBuf::from(moved));
+                        let _ = std::fs::remove_file(part_of(file));
                     }
                     Some(*resume)
                 }
@@ -371,9 +372,7 @@ pub fn run(args: RunArgs) -> Outcome {
             && let Some(file) = &part
         {
             // Without checkpoints the resumed recording is whole once written.
-            let mut moved = file.as_os_str().to_owned();
-            moved.push(".part");
-            let _ = std::fs::remove_file(PathBuf::from(moved));
+            let _ = std::fs::remove_file(part_of(file));
         }
         if let Some(v) = &vtk {
             err!(
