@@ -350,17 +350,13 @@ pub fn run_lockstep(lanes: &mut [Lane<'_>], ctl: &Control) -> Vec<Outcome> {
     st.finish(lanes, interrupted)
 }
 
-/// Run `solver` to the end condition, sampling `series` and notifying `observers`.
-pub fn run<'a>(
-    solver: &'a mut Solver,
+/// Run `solver` to the end condition, sampling `series` and notifying `observers` (the
+/// step loop of [`checkpoint::run`], without checkpoints).
+pub fn run(
+    solver: &mut Solver,
     ctl: &Control,
-    series: &'a mut Series,
-    observers: &'a mut [&'a mut dyn Observer],
+    series: &mut Series,
+    observers: &mut [&mut dyn Observer],
 ) -> Outcome {
-    let mut lanes = [Lane {
-        solver,
-        series: Some(series),
-        observers: observers.iter_mut().map(|o| &mut **o).collect(),
-    }];
-    run_lockstep(&mut lanes, ctl).remove(0)
+    checkpoint::run(solver, ctl, series, observers, None, None)
 }
