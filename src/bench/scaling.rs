@@ -9,6 +9,7 @@ use crate::report::plot::{self, Line, Scale};
 use crate::report::table::Table;
 use crate::scenario::Scenario;
 use crate::solver::{PHASE_NAMES, PhaseTimes, Solver};
+use crate::sph::PairLoops;
 use std::path::Path;
 
 /// What to measure.
@@ -39,6 +40,9 @@ pub struct ScalingPlan {
     pub from: Option<f64>,
     /// Ignore the developed states kept in OUT/.runs.
     pub fresh: bool,
+    /// Implementations of the pair loops to time (each with every thread count, taking
+    /// turns in the rounds); empty = the CPU's fastest only.
+    pub pair_loops: Vec<PairLoops>,
 }
 
 /// One measured configuration.
@@ -48,6 +52,8 @@ pub struct Point {
     pub label: &'static str,
     /// Threads.
     pub threads: usize,
+    /// Pair loops.
+    pub loops: PairLoops,
     /// Fluid particles.
     pub fluid: usize,
     /// Wall particles.
@@ -77,6 +83,7 @@ impl Point {
 /// One thread count of a (size, method) while its rounds run.
 struct Run {
     threads: usize,
+    loops: PairLoops,
     pool: rayon::ThreadPool,
     solver: Solver,
     /// Seconds per step of the probe run.
@@ -121,7 +128,16 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                 None => None,
             };
             let mut runs = Vec::new();
-            for &threads in &plan.threads {
+            let all_loops = if plan.pair_loops.is_empty() {
+                vec![PairLoops::detect()]
+            } else {
+                plan.pair_loops.clone()
+            };
+            for (&threads, &loops) in plan
+                .threads
+                .iter()
+                .flat_map(|t| all_loops.iter().map(move |l| (t, l)))
+            {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()
@@ -130,11 +146,15 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     Some(s) => s.clone(),
                     None => pool.install(|| Solver::new(s.setup())),
                 };
+                if !solver.set_pair_loops(loops) {
+                    return Err(format!("this CPU cannot run the {loops} pair loops"));
+                }
                 // A first sample sets how many steps fill `min_time`.
                 let probe =
                     pool.install(|| time_steps(&mut solver, plan.warmup, plan.steps.min(5)))?;
                 runs.push(Run {
                     threads,
+                    loops,
                     pool,
                     solver,
                     probe_step: probe.total().max(1e-9),
@@ -161,6 +181,7 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                 let p = Point {
                     label: v.label,
                     threads: t,
+                    loops: r.loops,
                     fluid: r.solver.particles.n_fluid,
                     walls: r.solver.particles.n_wall,
                     phases: r.best.expect("at least one round"),
@@ -177,10 +198,11 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     .map(|(ph, x)| format!("{} {:.3}", ph.name(), 1e3 * x))
                     .collect();
                 eprintln!(
-                    "bench scaling: {} fluid + {} walls, {}, {t} thread(s): {:.2} ms/step ({} ms), {:.2} M fluid particle-steps/s",
+                    "bench scaling: {} fluid + {} walls, {}, {t} thread(s), {} pair loops: {:.2} ms/step ({} ms), {:.2} M fluid particle-steps/s",
                     p.fluid,
                     p.walls,
                     v.label,
+                    p.loops,
                     1e3 * p.step(),
                     phase_ms.join(", "),
                     1e-6 * p.throughput()
@@ -240,6 +262,7 @@ fn report(
         "walls",
         "method",
         "threads",
+        "pair loops",
         "ms/step",
         "M fluid particle-steps/s",
         "µs per particle-step",
@@ -257,6 +280,7 @@ fn report(
             p.walls.to_string(),
             p.label.to_string(),
             p.threads.to_string(),
+            p.loops.to_string(),
             format!("{:.2}", 1e3 * total),
             format!("{:.2}", 1e-6 * p.throughput()),
             format!("{:.3}", 1e6 * total / p.fluid.max(1) as f64),
@@ -277,6 +301,7 @@ fn report(
     let mut sp_header = vec![
         "fluid",
         "method",
+        "pair loops",
         "1 thread ms/step",
         &tn,
         "speed-up",
@@ -288,10 +313,13 @@ fn report(
     sp_header.extend(phase_cols.iter().map(|s| s.as_str()));
     let mut sp = Table::new(&sp_header);
     for p1 in pts.iter().filter(|p| p.threads == 1) {
-        if let Some(pn) = pts
-            .iter()
-            .find(|p| p.threads == tmax && p.label == p1.label && p.fluid == p1.fluid && tmax > 1)
-        {
+        if let Some(pn) = pts.iter().find(|p| {
+            p.threads == tmax
+                && p.label == p1.label
+                && p.fluid == p1.fluid
+                && p.loops == p1.loops
+                && tmax > 1
+        }) {
             // Each round's pair ran back to back, so a slow spell of the machine that
             // spans a round spoils its ratio less than it spoils the fastest rounds.
             let paired: Vec<f64> = p1
@@ -304,6 +332,7 @@ fn report(
             let mut row = vec![
                 p1.fluid.to_string(),
                 p1.label.to_string(),
+                p1.loops.to_string(),
                 format!("{:.2}", 1e3 * p1.step()),
                 format!("{:.2}", 1e3 * pn.step()),
                 format!("{:.2}", p1.step() / pn.step()),
@@ -320,18 +349,27 @@ fn report(
     }
     sp.write(out, "threads").map_err(io)?;
     let mut lines = Vec::new();
+    let mut loops: Vec<PairLoops> = pts.iter().map(|p| p.loops).collect();
+    loops.dedup();
     for v in &plan.variants {
         for &t in &plan.threads {
-            let points: Vec<(f64, f64)> = pts
-                .iter()
-                .filter(|p| p.label == v.label && p.threads == t)
-                .map(|p| (p.fluid as f64, 1e6 * p.step() / p.fluid as f64))
-                .collect();
-            lines.push(Line {
-                label: format!("{}, {t} thread(s)", v.label),
-                points,
-                markers: true,
-            });
+            for &l in &loops {
+                let points: Vec<(f64, f64)> = pts
+                    .iter()
+                    .filter(|p| p.label == v.label && p.threads == t && p.loops == l)
+                    .map(|p| (p.fluid as f64, 1e6 * p.step() / p.fluid as f64))
+                    .collect();
+                let label = if loops.len() > 1 {
+                    format!("{}, {t} thread(s), {l}", v.label)
+                } else {
+                    format!("{}, {t} thread(s)", v.label)
+                };
+                lines.push(Line {
+                    label,
+                    points,
+                    markers: true,
+                });
+            }
         }
     }
     plot::lines(

@@ -7,6 +7,7 @@ use crate::driver::Observer;
 use crate::exit::{Error, Outcome, bad_input};
 use crate::logging::{self, LogOptions, RerunLogger};
 use crate::scenario::calibration::{Calibration, Matching};
+use crate::sph::PairLoops;
 use clap::{Args, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -283,6 +284,11 @@ pub struct ScalingArgs {
     /// Run the developed states again instead of reading them from OUT/.runs.
     #[arg(long)]
     pub fresh: bool,
+    /// Implementations of the pair loops to time, e.g. `scalar,avx512`: `scalar` (the
+    /// reference), `sse2`, `avx2` or `avx512` (tiles of 16 partners). Each is timed with every
+    /// thread count, taking turns in the rounds. Default: the CPU's fastest.
+    #[arg(long = "pair-loops", value_delimiter = ',', value_parser = pair_loops)]
+    pub pair_loops: Vec<PairLoops>,
     /// Output folder.
     #[arg(long, default_value = "out/bench-scaling")]
     pub out: PathBuf,
@@ -776,6 +782,19 @@ fn variants(names: &[String]) -> Result<Vec<bench::Variant>, String> {
         .collect()
 }
 
+/// Parse a `--pair-loops` entry: a name the CPU can run.
+fn pair_loops(s: &str) -> Result<PairLoops, String> {
+    let l = PairLoops::from_name(s)
+        .ok_or_else(|| format!("unknown pair loops `{s}`: give scalar, sse2, avx2 or avx512"))?;
+    if !l.supported() {
+        return Err(format!(
+            "this CPU cannot run the {s} pair loops (it runs up to {})",
+            PairLoops::detect()
+        ));
+    }
+    Ok(l)
+}
+
 /// `sphlab bench scaling`.
 fn scaling(a: ScalingArgs) -> Outcome {
     let s = load_scenario(&a.solver)?;
@@ -806,6 +825,7 @@ fn scaling(a: ScalingArgs) -> Outcome {
         rounds: a.rounds,
         from: a.from,
         fresh: a.fresh,
+        pair_loops: a.pair_loops.clone(),
     };
     written(bench::scaling::run(&s, &plan, &a.out), &a.out)
 }

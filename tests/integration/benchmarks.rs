@@ -208,6 +208,7 @@ fn tiny_scaling(
         rounds,
         from,
         fresh: false,
+        pair_loops: Vec::new(),
     };
     (s, plan)
 }

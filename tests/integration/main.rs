@@ -15,6 +15,7 @@ mod layering;
 mod logging;
 mod neighbors;
 mod obstacles;
+mod pair_loops;
 mod panel;
 mod physics;
 mod readme;

@@ -17,6 +17,7 @@ impl Solver {
         // The split update did the first half before the drift.
         let rho_step = if self.split_density() { 0.5 * dt } else { dt };
         let gradh = self.grad_h_on();
+        let loops = self.pair_loops;
         let p = &mut self.particles;
         let n = p.n_active;
         let params = &self.params;
@@ -39,6 +40,7 @@ impl Solver {
         let bounds = with_pair_kernel!(params.kernel, uniform, |k| {
             match params.density {
                 DensityMode::Summation => forces::summation_density(
+                    loops,
                     k,
                     params.kernel,
                     params.mass,
@@ -51,7 +53,7 @@ impl Solver {
                     &mut p.rho[..n],
                 ),
                 DensityMode::Continuity => {
-                    advance_continuity(k, params, p, lists, s, rho_step, false)
+                    advance_continuity(loops, k, params, p, lists, s, rho_step, false)
                 }
             }
             if gradh {
@@ -104,6 +106,7 @@ impl Solver {
                     });
             }
             forces::fluid_forces(
+                loops,
                 k,
                 params,
                 &s.packed,
@@ -191,7 +194,9 @@ pub(super) fn grad_h_density(
 
 /// The continuity equation's rate into `drho` and `ρ += step·dρ/dt` over the lists and the
 /// packed positions (`cached`: the kernel gradients of the last pass are reused).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn advance_continuity<P: forces::PairKernel>(
+    loops: PairLoops,
     k: P,
     params: &SphParams,
     p: &mut Particles,
@@ -202,6 +207,7 @@ pub(super) fn advance_continuity<P: forces::PairKernel>(
 ) {
     let n = p.n_active;
     forces::continuity_rate(
+        loops,
         k,
         params,
         forces::Continuity {

@@ -38,7 +38,8 @@ use crate::neighbors::{Layout, Method, NeighborSearch, NeighborSettings};
 use crate::par;
 use crate::sph::timestep::{self, StepBounds};
 use crate::sph::{
-    DensityMode, DensityUpdate, Shifting, Slip, SphParams, boundary, forces, grad_h, lind2012,
+    DensityMode, DensityUpdate, PairLoops, Shifting, Slip, SphParams, boundary, forces, grad_h,
+    lind2012,
 };
 use crate::with_pair_kernel;
 use glam::Vec3A;
@@ -127,6 +128,10 @@ pub struct Solver {
     initial_depth: Vec<f32>,
     bounds: StepBounds,
     scratch: Scratch,
+    /// The implementation of the pair loops: the CPU's fastest unless set (not saved in a
+    /// checkpoint: a resumed run detects its own CPU).
+    #[serde(skip)]
+    pair_loops: PairLoops,
     /// Probes of the scenario.
     pub probes: probes::Probes,
 }
@@ -207,6 +212,7 @@ impl Solver {
             initial_depth: fluid.depth,
             bounds: StepBounds::empty(),
             scratch: Scratch::default(),
+            pair_loops: PairLoops::detect(),
             probes: probes::Probes::new(probes),
         };
         solver.probes.place(&solver.geometry, solver.spacing);
@@ -432,6 +438,20 @@ impl Solver {
         self.phases[Phase::Stats] += e;
         self.totals[Phase::Stats] += e;
         v
+    }
+
+    /// The implementation of the pair loops that runs.
+    pub fn pair_loops(&self) -> PairLoops {
+        self.pair_loops
+    }
+
+    /// Choose the implementation of the pair loops; one this CPU cannot run is refused
+    /// (returns false, and the current one stays).
+    pub fn set_pair_loops(&mut self, loops: PairLoops) -> bool {
+        if loops.supported() {
+            self.pair_loops = loops;
+        }
+        loops.supported()
     }
 
     /// Total linear momentum of the active fluid (kg·m/s), summed in f64.

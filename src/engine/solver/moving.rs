@@ -22,8 +22,9 @@ impl Solver {
         let (lists, uniform) = pair_setup(search);
         let s = &mut self.scratch;
         let cached = s.cache_valid;
+        let loops = self.pair_loops;
         with_pair_kernel!(params.kernel, uniform, |k| {
-            advance_continuity(k, params, p, lists, s, 0.5 * dt, cached)
+            advance_continuity(loops, k, params, p, lists, s, 0.5 * dt, cached)
         });
         if gradh {
             grad_h_density(params, p, search, &mut s.grad_h, 0.5 * dt);

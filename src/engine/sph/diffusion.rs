@@ -158,6 +158,38 @@ pub trait Diffusion: Copy + Send + Sync {
     ) -> f32 {
         dc * h * self.psi(row, i, j, rho_i, rho_j, x_ji) * (-g_ij) * (mass / rho_j)
     }
+    /// [`Diffusion::term`] with `x_ji` as three components: the tiled pair loops
+    /// ([`crate::sph::tiles`]) keep each lane's arithmetic in plain `f32`, which the compiler
+    /// vectorises across lanes. Forms whose ψ reads `x_ji` override it with the same
+    /// arithmetic in components.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn term3(
+        &self,
+        row: Self::Row,
+        i: usize,
+        j: usize,
+        rho_i: f32,
+        rho_j: f32,
+        x_ji: [f32; 3],
+        g_ij: f32,
+        h: f32,
+        dc: f32,
+        mass: f32,
+    ) -> f32 {
+        self.term(
+            row,
+            i,
+            j,
+            rho_i,
+            rho_j,
+            Vec3A::from_array(x_ji),
+            g_ij,
+            h,
+            dc,
+            mass,
+        )
+    }
 }
 
 /// No diffusion.
@@ -304,6 +336,26 @@ pub mod fourtakas2019 {
             let dp_h = 0.5 * (rho_i + rho_j) * self.gravity.dot(x_ji);
             let drho_h = dp_h * 0.5 * (inv_ci + self.inv_c_sq(rho_j));
             2.0 * ((rho_j - rho_i) - drho_h)
+        }
+        #[inline(always)]
+        fn term3(
+            &self,
+            inv_ci: f32,
+            _: usize,
+            _: usize,
+            rho_i: f32,
+            rho_j: f32,
+            x: [f32; 3],
+            g_ij: f32,
+            h: f32,
+            dc: f32,
+            mass: f32,
+        ) -> f32 {
+            let g = self.gravity;
+            let dp_h = 0.5 * (rho_i + rho_j) * ((g.x * x[0] + g.y * x[1]) + g.z * x[2]);
+            let drho_h = dp_h * 0.5 * (inv_ci + self.inv_c_sq(rho_j));
+            let psi = 2.0 * ((rho_j - rho_i) - drho_h);
+            dc * h * psi * (-g_ij) * (mass / rho_j)
         }
     }
 }

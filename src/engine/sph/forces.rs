@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::diffusion::{self, DensityDiffusion, Diffusion};
 use super::kernel::{CubicSpline, Kernel, KernelKind, WendlandC2};
+use super::tiles::{self, PairLoops};
 use super::timestep::StepBounds;
 use super::{DensityMode, Scheme, Slip, SphParams, eos};
 use crate::neighbors::NeighborLists;
@@ -18,6 +19,9 @@ use rayon::prelude::*;
 
 /// A kernel evaluated for a pair, given both cut-off radii.
 pub trait PairKernel: Copy + Send + Sync {
+    /// Whether the kernel reads the partner's cut-off (per-particle radii): the tiled loops
+    /// gather it only then.
+    const PER_PARTICLE: bool;
     /// `W_ij`.
     fn w(&self, r: f32, ci: f32, cj: f32) -> f32;
     /// `dW_ij/dr`.
@@ -34,6 +38,7 @@ pub trait PairKernel: Copy + Send + Sync {
 pub(crate) struct Uniform<K>(pub K, pub f32);
 
 impl<K: Kernel> PairKernel for Uniform<K> {
+    const PER_PARTICLE: bool = false;
     #[inline]
     fn w(&self, r: f32, _: f32, _: f32) -> f32 {
         self.0.w(r, self.1)
@@ -57,6 +62,7 @@ impl<K: Kernel> PairKernel for Uniform<K> {
 pub(crate) struct Symmetrised<K>(pub K);
 
 impl<K: Kernel> PairKernel for Symmetrised<K> {
+    const PER_PARTICLE: bool = true;
     #[inline]
     fn w(&self, r: f32, ci: f32, cj: f32) -> f32 {
         0.5 * (self.0.w(r, ci) + self.0.w(r, cj))
@@ -210,7 +216,9 @@ fn xyz(v: Vec4) -> Vec3A {
 
 /// Kernel-summation density of the fluid rows `0..rho.len()`; also fills `cache`.
 /// `xr` must hold the positions.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn summation_density<P: PairKernel>(
+    loops: PairLoops,
     k: P,
     kind: KernelKind,
     mass: f32,
@@ -221,6 +229,27 @@ pub(crate) fn summation_density<P: PairKernel>(
 ) {
     let Support { cutoff, lists } = support;
     cache.fit(lists);
+    if loops != PairLoops::Scalar {
+        let pass = tiles::Summation {
+            k,
+            kind,
+            mass,
+            xr,
+            support,
+        };
+        let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
+            *out = tiles::run(loops, &pass, i, gf, gw);
+        };
+        par_rows(
+            lists.fluid,
+            lists.walls,
+            &mut cache.fluid,
+            &mut cache.walls,
+            rho,
+            &row,
+        );
+        return;
+    }
     let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
         let (xi, ci) = (xyz(xr[i]), cutoff[i]);
         let mut sum = self_weight(kind, ci);
@@ -286,7 +315,9 @@ pub(crate) struct Continuity<'a> {
 ///
 /// With `cached` the kernel gradients are read from `cache` (filled by the last pass over the
 /// same lists and positions) instead of evaluated and stored.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn continuity_rate<P: PairKernel>(
+    loops: PairLoops,
     k: P,
     p: &SphParams,
     c: Continuity<'_>,
@@ -295,7 +326,9 @@ pub(crate) fn continuity_rate<P: PairKernel>(
     drho: &mut [f32],
     cached: bool,
 ) {
+    #[allow(clippy::too_many_arguments)]
     fn rate<P: PairKernel, D: Diffusion>(
+        loops: PairLoops,
         k: P,
         d: D,
         p: &SphParams,
@@ -305,9 +338,9 @@ pub(crate) fn continuity_rate<P: PairKernel>(
         cached: bool,
     ) {
         if cached {
-            density_rate::<P, D, true>(k, d, p, c, cache, drho)
+            density_rate::<P, D, true>(loops, k, d, p, c, cache, drho)
         } else {
-            density_rate::<P, D, false>(k, d, p, c, cache, drho)
+            density_rate::<P, D, false>(loops, k, d, p, c, cache, drho)
         }
     }
     if p.scheme == Scheme::Zhang2017 {
@@ -316,11 +349,12 @@ pub(crate) fn continuity_rate<P: PairKernel>(
             stiffness: p.stiffness(),
             inv_impedance: 1.0 / (p.rho0 * p.speed_of_sound),
         };
-        return rate(k, form, p, c, cache, drho, cached);
+        return rate(loops, k, form, p, c, cache, drho, cached);
     }
     match p.diffusion {
-        DensityDiffusion::None => rate(k, diffusion::Off, p, c, cache, drho, cached),
+        DensityDiffusion::None => rate(loops, k, diffusion::Off, p, c, cache, drho, cached),
         DensityDiffusion::Molteni => rate(
+            loops,
             k,
             diffusion::molteni2009::Molteni2009,
             p,
@@ -340,7 +374,7 @@ pub(crate) fn continuity_rate<P: PairKernel>(
                 &mut grad[..],
             );
             let form = diffusion::antuono2010::Antuono2010 { grad: &grad[..] };
-            rate(k, form, p, c, cache, drho, cached)
+            rate(loops, k, form, p, c, cache, drho, cached)
         }
         DensityDiffusion::Fourtakas => {
             let form = diffusion::fourtakas2019::Fourtakas2019 {
@@ -348,7 +382,7 @@ pub(crate) fn continuity_rate<P: PairKernel>(
                 inv_c0_sq: 1.0 / (p.speed_of_sound * p.speed_of_sound),
                 gravity: p.gravity,
             };
-            rate(k, form, p, c, cache, drho, cached)
+            rate(loops, k, form, p, c, cache, drho, cached)
         }
     }
 }
@@ -364,6 +398,7 @@ pub(crate) fn continuity_rate<P: PairKernel>(
 /// together with v would integrate it by forward Euler and let surface particles blow up
 /// within a few hundred steps (see [`super::DensityUpdate`]).
 pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
+    loops: PairLoops,
     k: P,
     diffusion: D,
     p: &SphParams,
@@ -382,6 +417,27 @@ pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
     }
     let m = p.mass;
     let dc = p.delta * p.speed_of_sound;
+    if loops != PairLoops::Scalar {
+        let pass = tiles::DensityRate::<P, D, CACHED> {
+            k,
+            diffusion,
+            mass: m,
+            dc,
+            c,
+        };
+        let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
+            *out = tiles::run(loops, &pass, i, gf, gw);
+        };
+        par_rows(
+            lists.fluid,
+            lists.walls,
+            &mut cache.fluid,
+            &mut cache.walls,
+            drho,
+            &row,
+        );
+        return;
+    }
     let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
         let (a, vi, ci) = (xr[i], vel[i], cutoff[i]);
         let (xi, rhoi) = (xyz(a), a.w);
@@ -431,7 +487,9 @@ pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
 /// free-slip walls the artificial viscosity sees only the normal approach) and gravity, from the packed fields and the
 /// kernel gradients of `cache`. Returns the bounds that set the next time step. `bounds`
 /// is per-chunk scratch kept by the caller.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn fluid_forces<P: PairKernel>(
+    loops: PairLoops,
     k: P,
     p: &SphParams,
     packed: &Packed,
@@ -441,14 +499,20 @@ pub(crate) fn fluid_forces<P: PairKernel>(
     bounds: &mut Vec<StepBounds>,
 ) -> StepBounds {
     match p.scheme {
-        Scheme::DeltaSph => pair_forces::<P, false>(k, p, packed, support, cache, acc, bounds),
-        Scheme::Zhang2017 => pair_forces::<P, true>(k, p, packed, support, cache, acc, bounds),
+        Scheme::DeltaSph => {
+            pair_forces::<P, false>(loops, k, p, packed, support, cache, acc, bounds)
+        }
+        Scheme::Zhang2017 => {
+            pair_forces::<P, true>(loops, k, p, packed, support, cache, acc, bounds)
+        }
     }
 }
 
 /// [`fluid_forces`] with the pair pressure of δ-SPH (`p_i/ρ_i² + p_j/ρ_j²` and the artificial
 /// viscosity) or of the Riemann solver (`RIEMANN`: `2P*/(ρ_i ρ_j)`, [`super::zhang2017`]).
+#[allow(clippy::too_many_arguments)]
 fn pair_forces<P: PairKernel, const RIEMANN: bool>(
+    loops: PairLoops,
     k: P,
     p: &SphParams,
     packed: &Packed,
@@ -472,67 +536,90 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
     // unit normal (free slip), see `Slip`.
     let free_slip = p.slip == Slip::Free;
     let (xr, vp) = (&packed.xr, &packed.vp);
+    let tiled = tiles::Forces::<P, RIEMANN> {
+        k,
+        mass: m,
+        rho0,
+        c0,
+        alpha,
+        nu,
+        free_slip,
+        packed,
+        cutoff,
+        lists,
+        gf: &cache.fluid,
+        gw: &cache.walls,
+    };
+    // The scalar reference of `tiles::Forces`: the pair sum of row i without gravity.
+    let reference = |i: usize| {
+        let (xa, va, ci) = (xr[i], vp[i], cutoff[i]);
+        let (xi, rhoi, vi, pi_term) = (xyz(xa), xa.w, xyz(va), va.w);
+        let mut a = Vec3A::ZERO;
+        for (list, gs, wall) in [
+            (lists.fluid, &cache.fluid[..], false),
+            (lists.walls, &cache.walls[..], true),
+        ] {
+            let mirrored = wall && free_slip;
+            let start = list.offsets()[i] as usize;
+            let row = list.row(i);
+            for (&j, &gij) in row.iter().zip(&gs[start..start + row.len()]) {
+                let j = j as usize;
+                let (xb, vb) = (xr[j], vp[j]);
+                let rij = xi - xyz(xb);
+                let r2 = rij.length_squared();
+                let grad = rij * gij; // zero for coincident points
+                let rhoj = xb.w;
+                // Free slip: the wall particle moves as i's mirror image, so only the
+                // normal part of i's velocity is relative (no tangential drag).
+                let vij = if mirrored {
+                    let n = xyz(vb);
+                    n * (2.0 * vi.dot(n))
+                } else {
+                    vi - xyz(vb)
+                };
+                let vr = vij.dot(rij);
+                let h = k.h(ci, || cutoff[j]);
+                let eps = 0.01 * h * h;
+                let coef = if RIEMANN {
+                    // 2P*/(ρ_i ρ_j): p = (p/ρ²)·ρ² from the packed fields; the
+                    // pair approaches when U_L − U_R = −v_ij·x_ij/r > 0.
+                    let pij = pi_term * rhoi * rhoi + vb.w * rhoj * rhoj;
+                    let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
+                    (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
+                } else {
+                    // Symmetric pressure gradient (conserves momentum pairwise).
+                    let mut coef = pi_term + vb.w;
+                    // Monaghan artificial viscosity, acting only on approaching
+                    // pairs (min instead of a branch: the sign of vr is
+                    // unpredictable).
+                    if alpha > 0.0 {
+                        let mu = h * vr.min(0.0) / (r2 + eps);
+                        coef += -alpha * c0 * mu / (0.5 * (rhoi + rhoj));
+                    }
+                    coef
+                };
+                a -= grad * (m * coef);
+                // Laminar viscosity (Morris et al. 1997).
+                if nu > 0.0 && !mirrored {
+                    let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * rij.dot(grad) / (r2 + eps);
+                    a += vij * s;
+                }
+            }
+        }
+        a
+    };
     acc.par_chunks_mut(CHUNK_ROWS)
         .zip(bounds.par_iter_mut())
         .enumerate()
         .for_each(|(chunk, (acc, bound))| {
             for (k_local, a_out) in acc.iter_mut().enumerate() {
                 let i = chunk * CHUNK_ROWS + k_local;
-                let (xa, va, ci) = (xr[i], vp[i], cutoff[i]);
-                let (xi, rhoi, vi, pi_term) = (xyz(xa), xa.w, xyz(va), va.w);
-                let mut a = Vec3A::ZERO;
-                for (list, gs, wall) in [
-                    (lists.fluid, &cache.fluid[..], false),
-                    (lists.walls, &cache.walls[..], true),
-                ] {
-                    let mirrored = wall && free_slip;
-                    let start = list.offsets()[i] as usize;
-                    let row = list.row(i);
-                    for (&j, &gij) in row.iter().zip(&gs[start..start + row.len()]) {
-                        let j = j as usize;
-                        let (xb, vb) = (xr[j], vp[j]);
-                        let rij = xi - xyz(xb);
-                        let r2 = rij.length_squared();
-                        let grad = rij * gij; // zero for coincident points
-                        let rhoj = xb.w;
-                        // Free slip: the wall particle moves as i's mirror image, so only the
-                        // normal part of i's velocity is relative (no tangential drag).
-                        let vij = if mirrored {
-                            let n = xyz(vb);
-                            n * (2.0 * vi.dot(n))
-                        } else {
-                            vi - xyz(vb)
-                        };
-                        let vr = vij.dot(rij);
-                        let h = k.h(ci, || cutoff[j]);
-                        let eps = 0.01 * h * h;
-                        let coef = if RIEMANN {
-                            // 2P*/(ρ_i ρ_j): p = (p/ρ²)·ρ² from the packed fields; the
-                            // pair approaches when U_L − U_R = −v_ij·x_ij/r > 0.
-                            let pij = pi_term * rhoi * rhoi + vb.w * rhoj * rhoj;
-                            let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
-                            (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
-                        } else {
-                            // Symmetric pressure gradient (conserves momentum pairwise).
-                            let mut coef = pi_term + vb.w;
-                            // Monaghan artificial viscosity, acting only on approaching
-                            // pairs (min instead of a branch: the sign of vr is
-                            // unpredictable).
-                            if alpha > 0.0 {
-                                let mu = h * vr.min(0.0) / (r2 + eps);
-                                coef += -alpha * c0 * mu / (0.5 * (rhoi + rhoj));
-                            }
-                            coef
-                        };
-                        a -= grad * (m * coef);
-                        // Laminar viscosity (Morris et al. 1997).
-                        if nu > 0.0 && !mirrored {
-                            let s =
-                                m * nu * (rhoi + rhoj) / (rhoi * rhoj) * rij.dot(grad) / (r2 + eps);
-                            a += vij * s;
-                        }
-                    }
-                }
+                let mut a = if loops == PairLoops::Scalar {
+                    reference(i)
+                } else {
+                    tiles::run(loops, &tiled, i, &mut [], &mut [])
+                };
+                let (vi, ci) = (xyz(vp[i]), cutoff[i]);
                 a += g;
                 *a_out = a;
                 bound.max_accel = bound.max_accel.max(a.length());

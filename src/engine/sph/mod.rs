@@ -10,6 +10,7 @@ pub(crate) mod grad_h;
 pub mod kernel;
 pub mod lind2012;
 pub(crate) mod params;
+pub mod tiles;
 pub(crate) mod timestep;
 pub mod zhang2017;
 
@@ -18,6 +19,7 @@ use serde::{Deserialize, Serialize};
 
 pub use diffusion::DensityDiffusion;
 pub use kernel::{CubicSpline, Kernel, KernelKind, WendlandC2};
+pub use tiles::PairLoops;
 
 /// How densities are obtained.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -93,6 +93,24 @@ impl Diffusion for Zhang2017 {
         let dp = p_i - self.pressure(rho_j);
         rho_i * (mass / rho_j) * dp * self.inv_impedance * r * g_ij
     }
+    #[inline(always)]
+    fn term3(
+        &self,
+        p_i: f32,
+        _: usize,
+        _: usize,
+        rho_i: f32,
+        rho_j: f32,
+        x: [f32; 3],
+        g_ij: f32,
+        _: f32,
+        _: f32,
+        mass: f32,
+    ) -> f32 {
+        let r = ((x[0] * x[0] + x[1] * x[1]) + x[2] * x[2]).sqrt();
+        let dp = p_i - self.pressure(rho_j);
+        rho_i * (mass / rho_j) * dp * self.inv_impedance * r * g_ij
+    }
 }
 
 #[cfg(test)]

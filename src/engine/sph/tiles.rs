@@ -1,0 +1,962 @@
+//! The pair passes over tiles of [`LANES`] partners, vectorised: each row's partners are
+//! gathered sixteen at a time into structure-of-arrays tiles, every lane's pair term is plain
+//! `f32` arithmetic (which the compiler turns into vector instructions across the lanes), and
+//! the terms are summed into sixteen lane accumulators that are added up once per row.
+//!
+//! The same code is compiled three times and chosen at run time ([`PairLoops`]): for
+//! AVX-512, for AVX2 with FMA, and for the baseline instruction set (SSE2 on x86-64).
+//! The compiler neither reorders nor contracts `f32` operations, and the summation order
+//! is the code's (lane accumulators, then a fixed tree), so the three give bitwise the same
+//! numbers, and the results do not depend on the thread count. The scalar loops of
+//! [`super::forces`] stay as the reference: they sum each row's terms one after the other,
+//! so the tiled sums differ from them by round-off (the tests state the tolerance).
+//!
+//! The lane arithmetic repeats the reference's expression by expression; any change to one
+//! must be made to the other (`tests/integration/pair_loops.rs` compares them for every
+//! option).
+
+// The lane loops index several tile arrays with one lane number.
+#![allow(clippy::needless_range_loop)]
+
+use super::diffusion::Diffusion;
+use super::forces::{Continuity, Packed, PairKernel, Partners, Support, self_weight};
+use super::kernel::KernelKind;
+use glam::{Vec3A, Vec4};
+use serde::{Deserialize, Serialize};
+
+/// Partners per tile: one AVX-512 register of `f32`, two of AVX2.
+pub(crate) const LANES: usize = 16;
+
+/// Which implementation of the pair loops runs (density, continuity and force passes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PairLoops {
+    /// The scalar reference: one pair after the other.
+    Scalar,
+    /// Tiles with the baseline instruction set (SSE2 on x86-64, 4 lanes per instruction).
+    Sse2,
+    /// Tiles with AVX2 and FMA (8 lanes).
+    Avx2,
+    /// Tiles with AVX-512F (16 lanes).
+    Avx512,
+}
+
+impl PairLoops {
+    /// Every implementation, in the order reports list them.
+    pub const ALL: [PairLoops; 4] = [
+        PairLoops::Scalar,
+        PairLoops::Sse2,
+        PairLoops::Avx2,
+        PairLoops::Avx512,
+    ];
+
+    /// The fastest implementation this CPU supports.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+                && std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return PairLoops::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return PairLoops::Avx2;
+            }
+        }
+        // The baseline tiles are slower than the scalar loops (4 lanes do not pay for the
+        // transposition); they stay as the portable form of the tiles.
+        PairLoops::Scalar
+    }
+
+    /// Whether this CPU can run it.
+    pub fn supported(self) -> bool {
+        match self {
+            PairLoops::Scalar | PairLoops::Sse2 => true,
+            PairLoops::Avx2 => matches!(Self::detect(), PairLoops::Avx2 | PairLoops::Avx512),
+            PairLoops::Avx512 => Self::detect() == PairLoops::Avx512,
+        }
+    }
+
+    /// Name for flags and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            PairLoops::Scalar => "scalar",
+            PairLoops::Sse2 => "sse2",
+            PairLoops::Avx2 => "avx2",
+            PairLoops::Avx512 => "avx512",
+        }
+    }
+
+    /// Parse a name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|l| l.name() == s)
+    }
+}
+
+impl Default for PairLoops {
+    fn default() -> Self {
+        Self::detect()
+    }
+}
+
+impl std::fmt::Display for PairLoops {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One row of a pair pass, written once and compiled per instruction set by [`run`].
+pub(crate) trait RowPass: Sync {
+    /// What a row yields.
+    type Out;
+    /// Row `i`; `gf` and `gw` are its slices of the pair cache (fluid and wall partners), to
+    /// fill or to read.
+    fn row<G: Gather>(&self, i: usize, gf: &mut [f32], gw: &mut [f32]) -> Self::Out;
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+unsafe fn row_avx512<R: RowPass>(r: &R, i: usize, gf: &mut [f32], gw: &mut [f32]) -> R::Out {
+    r.row::<x86::Avx512>(i, gf, gw)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn row_avx2<R: RowPass>(r: &R, i: usize, gf: &mut [f32], gw: &mut [f32]) -> R::Out {
+    r.row::<x86::Avx2>(i, gf, gw)
+}
+
+/// How a tile's partner fields are loaded: the instruction set's gathers, or one lane after
+/// the other.
+pub(crate) trait Gather {
+    /// `out[c][l] = a[idx[l]][c]`: sixteen 4-vectors transposed into four lanes arrays.
+    /// Every index must be below `a.len()`.
+    fn gather4(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4];
+    /// `out[l] = a[idx[l]]`. Every index must be below `a.len()`.
+    fn gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES];
+    /// `src` (1 to 16 entries) in the first lanes, `fill` in the rest.
+    fn load_u32(src: &[u32], fill: u32) -> [u32; LANES];
+    /// `src` (1 to 16 entries) in the first lanes, zero in the rest.
+    fn load_f32(src: &[f32]) -> [f32; LANES];
+    /// The first `dst.len()` lanes (1 to 16) of `v` into `dst`.
+    fn store_f32(dst: &mut [f32], v: &[f32; LANES]);
+}
+
+/// Lane after lane (any CPU).
+pub(crate) struct Plain;
+
+impl Gather for Plain {
+    #[inline(always)]
+    fn gather4(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
+        let mut out = [[0.0; LANES]; 4];
+        for l in 0..LANES {
+            let p = a[idx[l] as usize];
+            for c in 0..4 {
+                out[c][l] = p[c];
+            }
+        }
+        out
+    }
+    #[inline(always)]
+    fn gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
+        std::array::from_fn(|l| a[idx[l] as usize])
+    }
+    // Fixed trip counts with selects: a loop to `src.len()` would become a call of memcpy.
+    #[inline(always)]
+    fn load_u32(src: &[u32], fill: u32) -> [u32; LANES] {
+        let last = src.len() - 1;
+        std::array::from_fn(|l| if l <= last { src[l.min(last)] } else { fill })
+    }
+    #[inline(always)]
+    fn load_f32(src: &[f32]) -> [f32; LANES] {
+        let last = src.len() - 1;
+        std::array::from_fn(|l| if l <= last { src[l.min(last)] } else { 0.0 })
+    }
+    #[inline(always)]
+    fn store_f32(dst: &mut [f32], v: &[f32; LANES]) {
+        let last = dst.len() - 1;
+        for l in 0..LANES {
+            if l <= last {
+                dst[l.min(last)] = v[l];
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    //! The gathers, loads and stores of the AVX-512 and AVX2 tiles. Every function here is
+    //! `unsafe` because it uses those instructions: call it only where the CPU has them. They
+    //! are inlined (not `#[target_feature]` functions, which the compiler would not inline
+    //! into a large caller) into `row_avx512` and `row_avx2`, which enable the features.
+    use super::{Gather, LANES};
+    use std::arch::x86_64::*;
+
+    /// `vgatherdps` on 512-bit registers.
+    pub(crate) struct Avx512;
+    /// `vgatherdps` on 256-bit registers.
+    pub(crate) struct Avx2;
+
+    /// Panics unless every index is in bounds (the gathers below do not check them).
+    #[inline(always)]
+    fn check(idx: &[u32; LANES], len: usize) {
+        let max = idx.iter().fold(0, |m, &j| m.max(j));
+        assert!((max as usize) < len, "pair index {max} out of {len}");
+    }
+
+    /// The 4 × 4 transpose inside each 128-bit block of `m` (four registers of four
+    /// 4-vectors): lane `4k + r` of output `c` is component `c` of block `k` of input `r`.
+    #[inline(always)]
+    unsafe fn transpose_512(m: [__m512; 4]) -> [__m512; 4] {
+        // SAFETY: register operations only; the caller runs where the CPU has them.
+        unsafe {
+            let t0 = _mm512_unpacklo_ps(m[0], m[1]);
+            let t1 = _mm512_unpackhi_ps(m[0], m[1]);
+            let t2 = _mm512_unpacklo_ps(m[2], m[3]);
+            let t3 = _mm512_unpackhi_ps(m[2], m[3]);
+            let pd = _mm512_castps_pd;
+            let ps = _mm512_castpd_ps;
+            [
+                ps(_mm512_unpacklo_pd(pd(t0), pd(t2))),
+                ps(_mm512_unpackhi_pd(pd(t0), pd(t2))),
+                ps(_mm512_unpacklo_pd(pd(t1), pd(t3))),
+                ps(_mm512_unpackhi_pd(pd(t1), pd(t3))),
+            ]
+        }
+    }
+
+    /// Sixteen 4-vectors by 128-bit loads and a transpose (gather instructions are slower on
+    /// the CPUs measured): register `r` takes the partners `r, 4 + r, 8 + r, 12 + r`, so that
+    /// after [`transpose_512`] lane `l` holds partner `l`.
+    #[inline(always)]
+    unsafe fn gather4_512(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
+        check(idx, a.len());
+        let mut out = [[0.0_f32; LANES]; 4];
+        // SAFETY: every index is below `a.len()` (checked above), so every load reads inside
+        // `a`; the stores go to arrays of 16 lanes.
+        unsafe {
+            let p = |l: usize| a.as_ptr().add(idx[l] as usize) as *const f32;
+            // No closures around the intrinsics: a closure does not inherit the caller's
+            // target features, and the intrinsics would be called out of line.
+            let mut m = [_mm512_setzero_ps(); 4];
+            for (r, m) in m.iter_mut().enumerate() {
+                let v = _mm512_castps128_ps512(_mm_loadu_ps(p(r)));
+                let v = _mm512_insertf32x4::<1>(v, _mm_loadu_ps(p(4 + r)));
+                let v = _mm512_insertf32x4::<2>(v, _mm_loadu_ps(p(8 + r)));
+                *m = _mm512_insertf32x4::<3>(v, _mm_loadu_ps(p(12 + r)));
+            }
+            for (o, v) in out.iter_mut().zip(transpose_512(m)) {
+                _mm512_storeu_ps(o.as_mut_ptr(), v);
+            }
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn gather1_512(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
+        check(idx, a.len());
+        let mut out = [0.0_f32; LANES];
+        // SAFETY: as in `gather4_512`.
+        unsafe {
+            let j = _mm512_loadu_si512(idx.as_ptr() as *const _);
+            _mm512_storeu_ps(out.as_mut_ptr(), _mm512_i32gather_ps::<4>(j, a.as_ptr()));
+        }
+        out
+    }
+
+    /// [`transpose_512`] on 256-bit registers.
+    #[inline(always)]
+    unsafe fn transpose_256(m: [__m256; 4]) -> [__m256; 4] {
+        // SAFETY: register operations only; the caller runs where the CPU has them.
+        unsafe {
+            let t0 = _mm256_unpacklo_ps(m[0], m[1]);
+            let t1 = _mm256_unpackhi_ps(m[0], m[1]);
+            let t2 = _mm256_unpacklo_ps(m[2], m[3]);
+            let t3 = _mm256_unpackhi_ps(m[2], m[3]);
+            let pd = _mm256_castps_pd;
+            let ps = _mm256_castpd_ps;
+            [
+                ps(_mm256_unpacklo_pd(pd(t0), pd(t2))),
+                ps(_mm256_unpackhi_pd(pd(t0), pd(t2))),
+                ps(_mm256_unpacklo_pd(pd(t1), pd(t3))),
+                ps(_mm256_unpackhi_pd(pd(t1), pd(t3))),
+            ]
+        }
+    }
+
+    /// [`gather4_512`] in two halves of eight partners.
+    #[inline(always)]
+    unsafe fn gather4_256(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
+        check(idx, a.len());
+        let mut out = [[0.0_f32; LANES]; 4];
+        // SAFETY: as in `gather4_512`.
+        unsafe {
+            let p = |l: usize| a.as_ptr().add(idx[l] as usize) as *const f32;
+            for h in 0..2 {
+                // No closures around the intrinsics (see `gather4_512`).
+                let mut m = [_mm256_setzero_ps(); 4];
+                for (r, m) in m.iter_mut().enumerate() {
+                    let v = _mm256_castps128_ps256(_mm_loadu_ps(p(8 * h + r)));
+                    *m = _mm256_insertf128_ps::<1>(v, _mm_loadu_ps(p(8 * h + 4 + r)));
+                }
+                for (o, v) in out.iter_mut().zip(transpose_256(m)) {
+                    _mm256_storeu_ps(o.as_mut_ptr().add(8 * h), v);
+                }
+            }
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn gather1_256(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
+        check(idx, a.len());
+        let mut out = [0.0_f32; LANES];
+        // SAFETY: as in `gather4_512`.
+        unsafe {
+            for half in 0..2 {
+                let j = _mm256_loadu_si256(idx.as_ptr().add(8 * half) as *const _);
+                let g = _mm256_i32gather_ps::<4>(a.as_ptr(), j);
+                _mm256_storeu_ps(out.as_mut_ptr().add(8 * half), g);
+            }
+        }
+        out
+    }
+
+    /// The mask of the first `n` lanes (1 to 16).
+    #[inline(always)]
+    fn first(n: usize) -> u16 {
+        assert!((1..=LANES).contains(&n));
+        (u32::MAX >> (32 - n)) as u16
+    }
+
+    #[inline(always)]
+    unsafe fn load_u32_512(src: &[u32], fill: u32) -> [u32; LANES] {
+        let mut out = [0_u32; LANES];
+        // SAFETY: the mask covers the first `src.len()` lanes only; masked lanes are not read.
+        unsafe {
+            let v = _mm512_mask_loadu_epi32(
+                _mm512_set1_epi32(fill as i32),
+                first(src.len()),
+                src.as_ptr() as *const i32,
+            );
+            _mm512_storeu_si512(out.as_mut_ptr() as *mut _, v);
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn load_f32_512(src: &[f32]) -> [f32; LANES] {
+        let mut out = [0.0_f32; LANES];
+        // SAFETY: as in `load_u32_512`.
+        unsafe {
+            let v = _mm512_maskz_loadu_ps(first(src.len()), src.as_ptr());
+            _mm512_storeu_ps(out.as_mut_ptr(), v);
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn store_f32_512(dst: &mut [f32], v: &[f32; LANES]) {
+        // SAFETY: the mask covers the first `dst.len()` lanes only; masked lanes are not
+        // written.
+        unsafe {
+            _mm512_mask_storeu_ps(
+                dst.as_mut_ptr(),
+                first(dst.len()),
+                _mm512_loadu_ps(v.as_ptr()),
+            )
+        }
+    }
+
+    /// AVX2's masks: lane l of half `h` is on when `8h + l < n`.
+    #[inline(always)]
+    unsafe fn mask_256(n: usize, h: usize) -> __m256i {
+        // SAFETY: register operations only; the caller runs where the CPU has them.
+        unsafe {
+            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            let left = _mm256_set1_epi32(n as i32 - 8 * h as i32);
+            _mm256_cmpgt_epi32(left, lanes)
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn load_u32_256(src: &[u32], fill: u32) -> [u32; LANES] {
+        let n = src.len();
+        assert!((1..=LANES).contains(&n));
+        let mut out = [fill; LANES];
+        for h in 0..2 {
+            // SAFETY: only the lanes below `n` are read (the mask); the addresses of the
+            // others are never touched, so pointing past `src` is fine (`wrapping_add`).
+            unsafe {
+                let m = mask_256(n, h);
+                let p = src.as_ptr().wrapping_add(8 * h) as *const i32;
+                let v = _mm256_maskload_epi32(p, m);
+                let keep = _mm256_loadu_si256(out.as_ptr().add(8 * h) as *const _);
+                let v = _mm256_blendv_epi8(keep, v, m);
+                _mm256_storeu_si256(out.as_mut_ptr().add(8 * h) as *mut _, v);
+            }
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn load_f32_256(src: &[f32]) -> [f32; LANES] {
+        let n = src.len();
+        assert!((1..=LANES).contains(&n));
+        let mut out = [0.0_f32; LANES];
+        for h in 0..2 {
+            // SAFETY: as in `load_u32_256`.
+            unsafe {
+                let v = _mm256_maskload_ps(src.as_ptr().wrapping_add(8 * h), mask_256(n, h));
+                _mm256_storeu_ps(out.as_mut_ptr().add(8 * h), v);
+            }
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn store_f32_256(dst: &mut [f32], v: &[f32; LANES]) {
+        let n = dst.len();
+        assert!((1..=LANES).contains(&n));
+        for h in 0..2 {
+            // SAFETY: only the lanes below `n` are written (the mask).
+            unsafe {
+                let x = _mm256_loadu_ps(v.as_ptr().add(8 * h));
+                _mm256_maskstore_ps(dst.as_mut_ptr().wrapping_add(8 * h), mask_256(n, h), x);
+            }
+        }
+    }
+
+    impl Gather for Avx512 {
+        #[inline(always)]
+        fn gather4(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
+            // SAFETY: `Avx512` is only used by `row_avx512`, which runs where the CPU has
+            // AVX-512F.
+            unsafe { gather4_512(a, idx) }
+        }
+        #[inline(always)]
+        fn gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
+            // SAFETY: as above.
+            unsafe { gather1_512(a, idx) }
+        }
+        #[inline(always)]
+        fn load_u32(src: &[u32], fill: u32) -> [u32; LANES] {
+            // SAFETY: as above.
+            unsafe { load_u32_512(src, fill) }
+        }
+        #[inline(always)]
+        fn load_f32(src: &[f32]) -> [f32; LANES] {
+            // SAFETY: as above.
+            unsafe { load_f32_512(src) }
+        }
+        #[inline(always)]
+        fn store_f32(dst: &mut [f32], v: &[f32; LANES]) {
+            // SAFETY: as above.
+            unsafe { store_f32_512(dst, v) }
+        }
+    }
+
+    impl Gather for Avx2 {
+        #[inline(always)]
+        fn gather4(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
+            // SAFETY: `Avx2` is only used by `row_avx2`, which runs where the CPU has AVX2.
+            unsafe { gather4_256(a, idx) }
+        }
+        #[inline(always)]
+        fn gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
+            // SAFETY: as above.
+            unsafe { gather1_256(a, idx) }
+        }
+        #[inline(always)]
+        fn load_u32(src: &[u32], fill: u32) -> [u32; LANES] {
+            // SAFETY: as above.
+            unsafe { load_u32_256(src, fill) }
+        }
+        #[inline(always)]
+        fn load_f32(src: &[f32]) -> [f32; LANES] {
+            // SAFETY: as above.
+            unsafe { load_f32_256(src) }
+        }
+        #[inline(always)]
+        fn store_f32(dst: &mut [f32], v: &[f32; LANES]) {
+            // SAFETY: as above.
+            unsafe { store_f32_256(dst, v) }
+        }
+    }
+}
+
+/// Row `i` of `r` with the instruction set of `loops` (`Scalar` runs the tiles with the
+/// baseline set: the scalar reference is another function).
+#[inline]
+pub(crate) fn run<R: RowPass>(
+    loops: PairLoops,
+    r: &R,
+    i: usize,
+    gf: &mut [f32],
+    gw: &mut [f32],
+) -> R::Out {
+    match loops {
+        // SAFETY: `PairLoops::Avx512` and `Avx2` are only run where `supported` (the solver
+        // checks when they are set), so the CPU has the features the functions enable.
+        #[cfg(target_arch = "x86_64")]
+        PairLoops::Avx512 => unsafe { row_avx512(r, i, gf, gw) },
+        #[cfg(target_arch = "x86_64")]
+        PairLoops::Avx2 => unsafe { row_avx2(r, i, gf, gw) },
+        _ => r.row::<Plain>(i, gf, gw),
+    }
+}
+
+/// The sum of the lane accumulators, in a fixed order.
+#[inline(always)]
+fn hsum(a: &[f32; LANES]) -> f32 {
+    let mut h = [0.0_f32; 8];
+    for l in 0..8 {
+        h[l] = a[l] + a[l + 8];
+    }
+    let q = [h[0] + h[4], h[1] + h[5], h[2] + h[6], h[3] + h[7]];
+    (q[0] + q[2]) + (q[1] + q[3])
+}
+
+/// A field of 16-byte vectors seen as four `f32` each (a `Vec3A`'s fourth lane is padding,
+/// read and left unused).
+trait Lanes4: Copy {
+    fn as_lanes(a: &[Self]) -> &[[f32; 4]];
+}
+
+const _: () = assert!(std::mem::size_of::<Vec3A>() == 16 && std::mem::size_of::<Vec4>() == 16);
+
+impl Lanes4 for Vec4 {
+    #[inline(always)]
+    fn as_lanes(a: &[Self]) -> &[[f32; 4]] {
+        // SAFETY: `Vec4` is four `f32` (16 bytes, checked above), aligned at least as
+        // `[f32; 4]`.
+        unsafe { std::slice::from_raw_parts(a.as_ptr() as *const [f32; 4], a.len()) }
+    }
+}
+
+impl Lanes4 for Vec3A {
+    #[inline(always)]
+    fn as_lanes(a: &[Self]) -> &[[f32; 4]] {
+        // SAFETY: `Vec3A` is a 16-byte SIMD vector of four `f32` lanes (checked above), every
+        // lane initialised, aligned to 16.
+        unsafe { std::slice::from_raw_parts(a.as_ptr() as *const [f32; 4], a.len()) }
+    }
+}
+
+/// A tile of partners: their indices (padded with the row itself) and packed fields.
+struct Tile {
+    /// Partners in the tile (the rest is padding).
+    n: usize,
+    idx: [u32; LANES],
+    x: [f32; LANES],
+    y: [f32; LANES],
+    z: [f32; LANES],
+    w: [f32; LANES],
+    /// Second packed vector (velocity and, in the force pass, `p/ρ²`).
+    u: [f32; LANES],
+    v: [f32; LANES],
+    s: [f32; LANES],
+    q: [f32; LANES],
+    /// Partners' cut-off radii (per-particle kernels only).
+    c: [f32; LANES],
+    /// Kernel gradient factors of the pair cache (zero in the padding).
+    g: [f32; LANES],
+}
+
+impl Tile {
+    /// Gather partners `js` of row `i`: `a[j]`, `b[j]`, the cut-off when `cut`, and the cached
+    /// gradients `gs` when `cached`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn gather<G: Gather, A: Lanes4, B: Lanes4>(
+        i: usize,
+        js: &[u32],
+        a: &[A],
+        b: &[B],
+        cutoff: &[f32],
+        cut: bool,
+        gs: &[f32],
+        cached: bool,
+    ) -> Tile {
+        let n = js.len();
+        let idx = G::load_u32(js, i as u32);
+        let g = if cached {
+            G::load_f32(gs)
+        } else {
+            [0.0; LANES]
+        };
+        let [x, y, z, w] = G::gather4(A::as_lanes(a), &idx);
+        let [u, v, s, q] = G::gather4(B::as_lanes(b), &idx);
+        let c = if cut {
+            G::gather1(cutoff, &idx)
+        } else {
+            [0.0; LANES]
+        };
+        Tile {
+            n,
+            idx,
+            x,
+            y,
+            z,
+            w,
+            u,
+            v,
+            s,
+            q,
+            c,
+            g,
+        }
+    }
+}
+
+/// Kernel-summation density of a row (fills the pair cache): [`super::forces::summation_density`]
+/// in tiles.
+pub(crate) struct Summation<'a, P> {
+    /// Pair kernel.
+    pub k: P,
+    /// Kernel kind (for the self-contribution).
+    pub kind: KernelKind,
+    /// Particle mass.
+    pub mass: f32,
+    /// Positions (and densities), packed.
+    pub xr: &'a [Vec4],
+    /// Cut-offs and partners.
+    pub support: Support<'a>,
+}
+
+impl<P: PairKernel> Summation<'_, P> {
+    #[inline(always)]
+    fn list<G: Gather>(
+        &self,
+        i: usize,
+        xi: Vec4,
+        ci: f32,
+        js: &[u32],
+        gs: &mut [f32],
+        acc: &mut [f32; LANES],
+    ) {
+        let cutoff = self.support.cutoff;
+        for (jc, gc) in js.chunks(LANES).zip(gs.chunks_mut(LANES)) {
+            let t = Tile::gather::<G, _, _>(
+                i,
+                jc,
+                self.xr,
+                self.xr,
+                cutoff,
+                P::PER_PARTICLE,
+                gc,
+                false,
+            );
+            let mut g = [0.0_f32; LANES];
+            for l in 0..LANES {
+                let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
+                let r = ((rx * rx + ry * ry) + rz * rz).sqrt();
+                let (w, dw) = self.k.w_dw(r, ci, t.c[l]);
+                let live = l < t.n;
+                g[l] = if live && r > 0.0 { dw / r } else { 0.0 };
+                acc[l] += if live { w } else { 0.0 };
+            }
+            G::store_f32(gc, &g);
+        }
+    }
+}
+
+impl<P: PairKernel> RowPass for Summation<'_, P> {
+    type Out = f32;
+    #[inline(always)]
+    fn row<G: Gather>(&self, i: usize, gf: &mut [f32], gw: &mut [f32]) -> f32 {
+        let (xi, ci) = (self.xr[i], self.support.cutoff[i]);
+        let lists = self.support.lists;
+        let mut acc = [0.0_f32; LANES];
+        self.list::<G>(i, xi, ci, lists.fluid.row(i), gf, &mut acc);
+        self.list::<G>(i, xi, ci, lists.walls.row(i), gw, &mut acc);
+        self.mass * (self_weight(self.kind, ci) + hsum(&acc))
+    }
+}
+
+/// The continuity equation's rate of a row with the density term of `D`:
+/// [`super::forces::density_rate`] in tiles (`CACHED`: the gradients are read from the pair
+/// cache instead of evaluated and stored).
+pub(crate) struct DensityRate<'a, P, D, const CACHED: bool> {
+    /// Pair kernel.
+    pub k: P,
+    /// Density diffusion form (or the Riemann term).
+    pub diffusion: D,
+    /// Particle mass.
+    pub mass: f32,
+    /// `δ·c0`.
+    pub dc: f32,
+    /// What the pass reads.
+    pub c: Continuity<'a>,
+}
+
+impl<P: PairKernel, D: Diffusion, const CACHED: bool> DensityRate<'_, P, D, CACHED> {
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn list<G: Gather, const DIFFUSE: bool>(
+        &self,
+        i: usize,
+        xi: Vec4,
+        vi: Vec3A,
+        ci: f32,
+        drow: D::Row,
+        js: &[u32],
+        gs: &mut [f32],
+        acc: &mut [f32; LANES],
+    ) {
+        let c = &self.c;
+        let m = self.mass;
+        for (jc, gc) in js.chunks(LANES).zip(gs.chunks_mut(LANES)) {
+            let t =
+                Tile::gather::<G, _, _>(i, jc, c.xr, c.vel, c.cutoff, P::PER_PARTICLE, gc, CACHED);
+            let mut g = [0.0_f32; LANES];
+            for l in 0..LANES {
+                let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
+                let live = l < t.n;
+                let gij = if CACHED {
+                    t.g[l]
+                } else {
+                    let r2 = (rx * rx + ry * ry) + rz * rz;
+                    let r = r2.sqrt();
+                    let gij = self.k.dw(r, ci, t.c[l]) / r;
+                    // Coincident points: no well-defined gradient.
+                    if live && r2 > 0.0 { gij } else { 0.0 }
+                };
+                g[l] = gij;
+                let dv = ((vi.x - t.u[l]) * rx + (vi.y - t.v[l]) * ry) + (vi.z - t.s[l]) * rz;
+                let mut term = m * dv * gij;
+                if DIFFUSE {
+                    let h = self.k.h(ci, || t.c[l]);
+                    let j = t.idx[l] as usize;
+                    let x_ji = [-rx, -ry, -rz];
+                    term += self
+                        .diffusion
+                        .term3(drow, i, j, xi.w, t.w[l], x_ji, gij, h, self.dc, m);
+                }
+                acc[l] += if live { term } else { 0.0 };
+            }
+            if !CACHED {
+                G::store_f32(gc, &g);
+            }
+        }
+    }
+}
+
+impl<P: PairKernel, D: Diffusion, const CACHED: bool> RowPass for DensityRate<'_, P, D, CACHED> {
+    type Out = f32;
+    #[inline(always)]
+    fn row<G: Gather>(&self, i: usize, gf: &mut [f32], gw: &mut [f32]) -> f32 {
+        let c = &self.c;
+        let (xi, vi, ci) = (c.xr[i], c.vel[i], c.cutoff[i]);
+        let drow = self.diffusion.row(i, xi.w);
+        let mut acc = [0.0_f32; LANES];
+        let (fluid, walls) = (c.lists.fluid.row(i), c.lists.walls.row(i));
+        if D::ON {
+            self.list::<G, true>(i, xi, vi, ci, drow, fluid, gf, &mut acc);
+        } else {
+            self.list::<G, false>(i, xi, vi, ci, drow, fluid, gf, &mut acc);
+        }
+        if D::ON && D::WALLS {
+            self.list::<G, true>(i, xi, vi, ci, drow, walls, gw, &mut acc);
+        } else {
+            self.list::<G, false>(i, xi, vi, ci, drow, walls, gw, &mut acc);
+        }
+        hsum(&acc)
+    }
+}
+
+/// The momentum equation of a row, gravity left out: [`super::forces::fluid_forces`]'s pair
+/// sum in tiles (δ-SPH's pair pressure, or the Riemann solver's when `RIEMANN`).
+pub(crate) struct Forces<'a, P, const RIEMANN: bool> {
+    /// Pair kernel.
+    pub k: P,
+    /// Particle mass.
+    pub mass: f32,
+    /// ρ0.
+    pub rho0: f32,
+    /// c0.
+    pub c0: f32,
+    /// Artificial viscosity α.
+    pub alpha: f32,
+    /// Kinematic viscosity ν.
+    pub nu: f32,
+    /// Free-slip walls (a wall partner's `vp` holds its normal).
+    pub free_slip: bool,
+    /// Packed fields.
+    pub packed: &'a Packed,
+    /// Cut-off radii.
+    pub cutoff: &'a [f32],
+    /// Partners.
+    pub lists: Partners<'a>,
+    /// Kernel gradient factors of the fluid partners (pair cache).
+    pub gf: &'a [f32],
+    /// Kernel gradient factors of the wall partners.
+    pub gw: &'a [f32],
+}
+
+impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn list<G: Gather, const MIRRORED: bool, const VISCOUS: bool>(
+        &self,
+        i: usize,
+        xi: Vec4,
+        vi: Vec4,
+        ci: f32,
+        js: &[u32],
+        gs: &[f32],
+        acc: &mut [[f32; LANES]; 3],
+    ) {
+        let (m, rho0, c0, alpha, nu) = (self.mass, self.rho0, self.c0, self.alpha, self.nu);
+        let (xr, vp) = (&self.packed.xr[..], &self.packed.vp[..]);
+        let (rhoi, pi_term) = (xi.w, vi.w);
+        for (jc, gc) in js.chunks(LANES).zip(gs.chunks(LANES)) {
+            let t = Tile::gather::<G, _, _>(i, jc, xr, vp, self.cutoff, P::PER_PARTICLE, gc, true);
+            for l in 0..LANES {
+                let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
+                let r2 = (rx * rx + ry * ry) + rz * rz;
+                let gij = t.g[l]; // zero for coincident points and in the padding
+                let (gx, gy, gz) = (rx * gij, ry * gij, rz * gij);
+                let rhoj = t.w[l];
+                let (wx, wy, wz) = if MIRRORED {
+                    // Free slip: i's mirror image in the wall normal (see `pair_forces`).
+                    let s = 2.0 * ((vi.x * t.u[l] + vi.y * t.v[l]) + vi.z * t.s[l]);
+                    (t.u[l] * s, t.v[l] * s, t.s[l] * s)
+                } else {
+                    (vi.x - t.u[l], vi.y - t.v[l], vi.z - t.s[l])
+                };
+                let vr = (wx * rx + wy * ry) + wz * rz;
+                let h = self.k.h(ci, || t.c[l]);
+                let eps = 0.01 * h * h;
+                let coef = if RIEMANN {
+                    let pij = pi_term * rhoi * rhoi + t.q[l] * rhoj * rhoj;
+                    let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
+                    (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
+                } else {
+                    let mut coef = pi_term + t.q[l];
+                    if alpha > 0.0 {
+                        let mu = h * vr.min(0.0) / (r2 + eps);
+                        coef += -alpha * c0 * mu / (0.5 * (rhoi + rhoj));
+                    }
+                    coef
+                };
+                let f = m * coef;
+                let (mut fx, mut fy, mut fz) = (-(gx * f), -(gy * f), -(gz * f));
+                if VISCOUS {
+                    let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj)
+                        * ((rx * gx + ry * gy) + rz * gz)
+                        / (r2 + eps);
+                    fx += wx * s;
+                    fy += wy * s;
+                    fz += wz * s;
+                }
+                let live = l < t.n;
+                acc[0][l] += if live { fx } else { 0.0 };
+                acc[1][l] += if live { fy } else { 0.0 };
+                acc[2][l] += if live { fz } else { 0.0 };
+            }
+        }
+    }
+}
+
+impl<P: PairKernel, const RIEMANN: bool> RowPass for Forces<'_, P, RIEMANN> {
+    type Out = Vec3A;
+    #[inline(always)]
+    fn row<G: Gather>(&self, i: usize, _: &mut [f32], _: &mut [f32]) -> Vec3A {
+        let (xi, vi, ci) = (self.packed.xr[i], self.packed.vp[i], self.cutoff[i]);
+        let mut acc = [[0.0_f32; LANES]; 3];
+        let (fluid, walls) = (self.lists.fluid, self.lists.walls);
+        let (fs, ws) = (fluid.offsets()[i] as usize, walls.offsets()[i] as usize);
+        let (fj, wj) = (fluid.row(i), walls.row(i));
+        let (fg, wg) = (&self.gf[fs..fs + fj.len()], &self.gw[ws..ws + wj.len()]);
+        let viscous = self.nu > 0.0;
+        if viscous {
+            self.list::<G, false, true>(i, xi, vi, ci, fj, fg, &mut acc);
+        } else {
+            self.list::<G, false, false>(i, xi, vi, ci, fj, fg, &mut acc);
+        }
+        if self.free_slip {
+            self.list::<G, true, false>(i, xi, vi, ci, wj, wg, &mut acc);
+        } else if viscous {
+            self.list::<G, false, true>(i, xi, vi, ci, wj, wg, &mut acc);
+        } else {
+            self.list::<G, false, false>(i, xi, vi, ci, wj, wg, &mut acc);
+        }
+        Vec3A::new(hsum(&acc[0]), hsum(&acc[1]), hsum(&acc[2]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every instruction set's gathers, masked loads and stores equal the lane-by-lane ones,
+    /// for every tile length.
+    fn same_as_plain<G: Gather>() {
+        let a: Vec<[f32; 4]> = (0..100)
+            .map(|k| std::array::from_fn(|c| (4 * k + c) as f32 * 0.5))
+            .collect();
+        let flat: Vec<f32> = (0..100).map(|k| k as f32 * 0.25).collect();
+        let all: Vec<u32> = (0..LANES as u32).map(|l| (37 * l + 11) % 100).collect();
+        for n in 1..=LANES {
+            let js = &all[..n];
+            let idx = Plain::load_u32(js, 7);
+            assert_eq!(G::load_u32(js, 7), idx, "n = {n}");
+            assert_eq!(&idx[..n], js);
+            assert!(idx[n..].iter().all(|&j| j == 7));
+            assert_eq!(G::gather4(&a, &idx), Plain::gather4(&a, &idx), "n = {n}");
+            assert_eq!(
+                G::gather1(&flat, &idx),
+                Plain::gather1(&flat, &idx),
+                "n = {n}"
+            );
+            let src = &flat[3..3 + n];
+            assert_eq!(G::load_f32(src), Plain::load_f32(src), "n = {n}");
+            let v: [f32; LANES] = std::array::from_fn(|l| l as f32 + 1.0);
+            let (mut d1, mut d2) = (vec![-1.0; n + 2], vec![-1.0; n + 2]);
+            G::store_f32(&mut d1[1..1 + n], &v);
+            Plain::store_f32(&mut d2[1..1 + n], &v);
+            assert_eq!(d1, d2, "n = {n}");
+            assert_eq!(d1[0], -1.0);
+            assert_eq!(d1[n + 1], -1.0);
+        }
+    }
+
+    #[test]
+    fn gathers_and_masked_loads_equal_the_lane_by_lane_ones() {
+        same_as_plain::<Plain>();
+        #[cfg(target_arch = "x86_64")]
+        {
+            /// Run the check with the instruction set enabled, as the solver does.
+            #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+            fn avx512() {
+                same_as_plain::<x86::Avx512>();
+            }
+            #[target_feature(enable = "avx2,fma")]
+            fn avx2() {
+                same_as_plain::<x86::Avx2>();
+            }
+            if PairLoops::Avx512.supported() {
+                // SAFETY: the CPU has the features (checked).
+                unsafe { avx512() };
+            }
+            if PairLoops::Avx2.supported() {
+                // SAFETY: as above.
+                unsafe { avx2() };
+            }
+        }
+    }
+
+    #[test]
+    fn the_fallback_is_the_scalar_reference_and_names_round_trip() {
+        for l in PairLoops::ALL {
+            assert_eq!(PairLoops::from_name(l.name()), Some(l));
+        }
+        assert!(PairLoops::detect().supported());
+        assert_ne!(PairLoops::detect(), PairLoops::Sse2);
+    }
+}
