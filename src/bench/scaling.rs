@@ -62,6 +62,12 @@ pub struct Point {
     pub phases: PhaseTimes,
     /// Bytes held by the solver's arrays.
     pub solver_bytes: usize,
+    /// Partner-list entries (fluid and wall partners of the fluid rows) at the end: each is
+    /// one pair evaluation per pair pass.
+    pub pairs: usize,
+    /// Pair passes over the lists per step (3 with the split density update: its first half,
+    /// the density pass and the force pass; else 2).
+    pub passes: usize,
     /// Seconds per step of each round, in the order they ran.
     pub rounds: Vec<f64>,
     /// Share of the steps (warm-up and probe included) whose lists came from a full search
@@ -186,6 +192,13 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     walls: r.solver.particles.n_wall,
                     phases: r.best.expect("at least one round"),
                     solver_bytes: r.solver.memory_bytes(),
+                    pairs: r.solver.search.interactions.total() + r.solver.search.walls.total(),
+                    passes: {
+                        let sp = &r.solver.params;
+                        let split = sp.density == crate::sph::DensityMode::Continuity
+                            && sp.density_update == crate::sph::DensityUpdate::Split;
+                        if split { 3 } else { 2 }
+                    },
                     rounds: r.rounds,
                     builds: {
                         let v = &r.solver.search.verlet;
@@ -250,6 +263,14 @@ fn developed(
     Ok(f.solver)
 }
 
+/// The force-density phase's time over its pair evaluations, per core: the phase's seconds
+/// per step × threads / (list entries × pair passes). The phase's other work (packing, the
+/// equation of state, the wall pressures) is counted in, so this is an upper bound.
+fn pair_pass_ns(p: &Point) -> f64 {
+    1e9 * p.phases[crate::solver::Phase::ForceDensity] * p.threads as f64
+        / (p.pairs.max(1) as f64 * p.passes as f64)
+}
+
 fn report(
     base: &Scenario,
     plan: &ScalingPlan,
@@ -271,6 +292,8 @@ fn report(
     header.extend(shares.iter().map(|s| s.as_str()));
     header.push("list builds %");
     header.push("solver B/particle");
+    header.push("pairs per fluid particle");
+    header.push("force-density ns per pair-pass per core");
     let mut tab = Table::new(&header);
     for p in pts {
         let total = p.step();
@@ -292,6 +315,8 @@ fn report(
         );
         row.push(format!("{:.0}", 100.0 * p.builds));
         row.push(format!("{:.0}", p.solver_bytes as f64 / n_all as f64));
+        row.push(format!("{:.1}", p.pairs as f64 / p.fluid.max(1) as f64));
+        row.push(format!("{:.2}", pair_pass_ns(p)));
         tab.row(row);
     }
     tab.write(out, "scaling").map_err(io)?;

@@ -226,12 +226,12 @@ fn scaling_with_rounds_reports_every_thread_count() {
     let threads = std::fs::read_to_string(out.path().join("threads.md")).unwrap();
     let rows: Vec<&str> = threads.lines().filter(|l| l.contains("| A |")).collect();
     assert_eq!(rows.len(), 1, "{threads}");
-    // fluid, method, 1-thread and 2-thread ms, speed-up, the rounds' median speed-up and
-    // their range (lo–hi), then one speed-up per phase.
+    // fluid, method, pair loops, 1-thread and 2-thread ms, speed-up, the rounds' median
+    // speed-up and their range (lo–hi), then one speed-up per phase.
     let cells: Vec<f64> = rows[0]
         .trim_matches('|')
         .split('|')
-        .skip(2)
+        .skip(3)
         .flat_map(|c| c.split('–'))
         .map(|c| c.trim().parse().unwrap())
         .collect();
