@@ -214,6 +214,22 @@ fn xyz(v: Vec4) -> Vec3A {
     Vec3A::from_vec4(v)
 }
 
+/// `f(i, fluid gradients, wall gradients, out)` over the fluid rows in parallel, each row
+/// with its slices of the pair cache.
+fn pair_rows<F>(lists: Partners<'_>, cache: &mut PairCache, out: &mut [f32], f: &F)
+where
+    F: Fn(usize, &mut [f32], &mut [f32], &mut f32) + Sync,
+{
+    par_rows(
+        lists.fluid,
+        lists.walls,
+        &mut cache.fluid,
+        &mut cache.walls,
+        out,
+        f,
+    );
+}
+
 /// Kernel-summation density of the fluid rows `0..rho.len()`; also fills `cache`.
 /// `xr` must hold the positions.
 #[allow(clippy::too_many_arguments)]
@@ -240,14 +256,7 @@ pub(crate) fn summation_density<P: PairKernel>(
         let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
             *out = tiles::run(loops, &pass, i, gf, gw);
         };
-        par_rows(
-            lists.fluid,
-            lists.walls,
-            &mut cache.fluid,
-            &mut cache.walls,
-            rho,
-            &row,
-        );
+        pair_rows(lists, cache, rho, &row);
         return;
     }
     let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
@@ -264,14 +273,7 @@ pub(crate) fn summation_density<P: PairKernel>(
         }
         *out = mass * sum;
     };
-    par_rows(
-        lists.fluid,
-        lists.walls,
-        &mut cache.fluid,
-        &mut cache.walls,
-        rho,
-        &row,
-    );
+    pair_rows(lists, cache, rho, &row);
 }
 
 /// Pressures of the fluid from the equation of state, and `vp` packed for the force pass.
@@ -428,14 +430,7 @@ pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
         let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
             *out = tiles::run(loops, &pass, i, gf, gw);
         };
-        par_rows(
-            lists.fluid,
-            lists.walls,
-            &mut cache.fluid,
-            &mut cache.walls,
-            drho,
-            &row,
-        );
+        pair_rows(lists, cache, drho, &row);
         return;
     }
     let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
@@ -472,14 +467,7 @@ pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
         }
         *out = d;
     };
-    par_rows(
-        lists.fluid,
-        lists.walls,
-        &mut cache.fluid,
-        &mut cache.walls,
-        drho,
-        &row,
-    );
+    pair_rows(lists, cache, drho, &row);
 }
 
 /// Accelerations of the fluid rows `0..acc.len()`: symmetric pressure gradient, Monaghan

@@ -77,21 +77,17 @@ impl Diffusion for Zhang2017 {
     fn term(
         &self,
         p_i: f32,
-        _: usize,
-        _: usize,
+        i: usize,
+        j: usize,
         rho_i: f32,
         rho_j: f32,
         x_ji: Vec3A,
         g_ij: f32,
-        _: f32,
-        _: f32,
+        h: f32,
+        dc: f32,
         mass: f32,
     ) -> f32 {
-        // e·∇_i W_ij = (x_ji/r)·(−x_ji g) = −r g, so the term is ρ_i V_j Δp/(ρ0c0)·(−r g)·(−1):
-        // with dW/dr < 0 a higher pressure at i lowers its density.
-        let r = x_ji.length();
-        let dp = p_i - self.pressure(rho_j);
-        rho_i * (mass / rho_j) * dp * self.inv_impedance * r * g_ij
+        self.term3(p_i, i, j, rho_i, rho_j, x_ji.to_array(), g_ij, h, dc, mass)
     }
     #[inline(always)]
     fn term3(
@@ -107,6 +103,9 @@ impl Diffusion for Zhang2017 {
         _: f32,
         mass: f32,
     ) -> f32 {
+        // e·∇_i W_ij = (x_ji/r)·(−x_ji g) = −r g, so the term is ρ_i V_j Δp/(ρ0c0)·(−r g)·(−1):
+        // with dW/dr < 0 a higher pressure at i lowers its density. (r as `Vec3A::length`
+        // computes it, so that both loops give the same term.)
         let r = ((x[0] * x[0] + x[1] * x[1]) + x[2] * x[2]).sqrt();
         let dp = p_i - self.pressure(rho_j);
         rho_i * (mass / rho_j) * dp * self.inv_impedance * r * g_ij
