@@ -130,8 +130,8 @@ unsafe fn row_avx2<R: RowPass>(r: &R, i: usize, gf: &mut [f32], gw: &mut [f32]) 
     r.row::<x86::Avx2>(i, gf, gw)
 }
 
-/// How a tile's partner fields are loaded: the instruction set's gathers, or one lane after
-/// the other.
+/// How a tile's partner fields are loaded and its partial tiles read and written: with the
+/// instruction set's vector loads, or one lane after the other.
 pub(crate) trait Gather {
     /// `out[c][l] = a[idx[l]][c]`: sixteen 4-vectors transposed into four lanes arrays.
     /// Every index must be below `a.len()`.
@@ -196,9 +196,10 @@ mod x86 {
     use super::{Gather, LANES};
     use std::arch::x86_64::*;
 
-    /// `vgatherdps` on 512-bit registers.
+    /// 512-bit registers: 4-vectors by 128-bit loads and a transpose, single values by
+    /// `vgatherdps`, partial tiles by masked loads and stores.
     pub(crate) struct Avx512;
-    /// `vgatherdps` on 256-bit registers.
+    /// The same on 256-bit registers, two halves per tile.
     pub(crate) struct Avx2;
 
     /// Panics unless every index is in bounds (the gathers below do not check them).
