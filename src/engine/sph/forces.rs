@@ -5,6 +5,9 @@
 //! With per-particle cut-off radii (`knn`) the kernel and its gradient are symmetrised,
 //! `W_ij = (W(r_ij, rcut_i) + W(r_ij, rcut_j))/2` (paper eq. 1), so that `∇_i W_ij = −∇_j W_ji`
 //! and every pair exerts equal and opposite forces.
+//!
+//! Each pass takes a [`PairLoops`]: its scalar loops here are the reference, the others run the
+//! same pair terms over tiles of 16 partners ([`super::tiles`]).
 use serde::{Deserialize, Serialize};
 
 use super::diffusion::{self, DensityDiffusion, Diffusion};
