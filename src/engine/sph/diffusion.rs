@@ -322,6 +322,16 @@ pub mod fourtakas2019 {
             let y3 = y * y * y;
             y3 * y3 * self.inv_c0_sq
         }
+
+        /// ψ_ij with `x_ji` in components (`g·x_ji` summed as `Vec3A::dot` sums it, so
+        /// both pair loops get the same ψ).
+        #[inline(always)]
+        fn psi3(&self, inv_ci: f32, rho_i: f32, rho_j: f32, x: [f32; 3]) -> f32 {
+            let g = self.gravity;
+            let dp_h = 0.5 * (rho_i + rho_j) * ((g.x * x[0] + g.y * x[1]) + g.z * x[2]);
+            let drho_h = dp_h * 0.5 * (inv_ci + self.inv_c_sq(rho_j));
+            2.0 * ((rho_j - rho_i) - drho_h)
+        }
     }
 
     impl Diffusion for Fourtakas2019 {
@@ -333,9 +343,7 @@ pub mod fourtakas2019 {
         }
         #[inline]
         fn psi(&self, inv_ci: f32, _: usize, _: usize, rho_i: f32, rho_j: f32, x_ji: Vec3A) -> f32 {
-            let dp_h = 0.5 * (rho_i + rho_j) * self.gravity.dot(x_ji);
-            let drho_h = dp_h * 0.5 * (inv_ci + self.inv_c_sq(rho_j));
-            2.0 * ((rho_j - rho_i) - drho_h)
+            self.psi3(inv_ci, rho_i, rho_j, x_ji.to_array())
         }
         #[inline(always)]
         fn term3(
@@ -351,10 +359,7 @@ pub mod fourtakas2019 {
             dc: f32,
             mass: f32,
         ) -> f32 {
-            let g = self.gravity;
-            let dp_h = 0.5 * (rho_i + rho_j) * ((g.x * x[0] + g.y * x[1]) + g.z * x[2]);
-            let drho_h = dp_h * 0.5 * (inv_ci + self.inv_c_sq(rho_j));
-            let psi = 2.0 * ((rho_j - rho_i) - drho_h);
+            let psi = self.psi3(inv_ci, rho_i, rho_j, x);
             dc * h * psi * (-g_ij) * (mass / rho_j)
         }
     }
