@@ -28,7 +28,9 @@ impl Simd {
     /// The fastest implementation this CPU supports.
     pub fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("popcnt")
+        {
             return Simd::Avx512;
         }
         Simd::Scalar
@@ -232,8 +234,9 @@ impl Filter {
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
     //! The filter on 16 candidates at a time. Masked loads cover the tail of a range (masked
-    //! lanes do not touch memory), and `vpcompressd` appends the lanes that pass, in order.
-    //! (Compressing in a register and storing a whole vector was measured no faster.)
+    //! lanes do not touch memory), and `vpcompressd` packs the lanes that pass, in order, in
+    //! a register that a masked store appends (`vpcompressd` to memory is microcoded on
+    //! Zen 4; on the Intel Xeon the two forms ran equally fast).
 
     use super::{Candidate, Filter};
     use glam::Vec3A;
@@ -248,6 +251,12 @@ mod avx512 {
         } else {
             (1u16 << rem) - 1
         }
+    }
+
+    /// The first `count` lanes (0 to 16).
+    #[inline(always)]
+    fn first(count: usize) -> __mmask16 {
+        ((1u32 << count) - 1) as u16
     }
 
     /// The lane of `skip` in `j..j + 16` cleared.
@@ -312,7 +321,7 @@ mod avx512 {
     /// # Safety
     /// The CPU has AVX-512F; `start <= end <= f.x.len()`, and with `EITHER`
     /// `end <= cutoff.len()`.
-    #[target_feature(enable = "avx512f")]
+    #[target_feature(enable = "avx512f,popcnt")]
     pub(super) unsafe fn within<const EITHER: bool>(
         f: &Filter,
         cutoff: &[f32],
@@ -345,12 +354,15 @@ mod avx512 {
                     vr
                 };
                 let hit = without(_mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(m, d2, r2), j, skip);
-                _mm512_mask_compressstoreu_epi32(
+                let count = hit.count_ones() as usize;
+                // Compress in a register, store the first `count` lanes under a mask: a
+                // compress-store to memory is microcoded on Zen 4.
+                _mm512_mask_storeu_epi32(
                     out.as_mut_ptr().add(base + n).cast(),
-                    hit,
-                    iota(j),
+                    first(count),
+                    _mm512_maskz_compress_epi32(hit, iota(j)),
                 );
-                n += hit.count_ones() as usize;
+                n += count;
             }
             j += 16;
         }
@@ -360,7 +372,7 @@ mod avx512 {
 
     /// # Safety
     /// As [`within`] without `EITHER`.
-    #[target_feature(enable = "avx512f")]
+    #[target_feature(enable = "avx512f,popcnt")]
     pub(super) unsafe fn nearer(
         f: &Filter,
         start: usize,

@@ -1,9 +1,9 @@
 //! Constant number of neighbours (methods B and C): the N nearest points from the 27 cells
-//! around a point, found by partial selection (`select_nth_unstable_by`, never a full sort).
+//! around a point, found by partial selection (never a full sort).
 //! A point's cut-off radius is the distance to the farthest of its N.
 use serde::{Deserialize, Serialize};
 
-use super::filter::Candidate;
+use super::filter::{Candidate, Simd};
 use super::lists::CHUNK_ROWS;
 use super::lists::build_pair;
 use super::{CellGrid, KnnReport, NeighborLists, Search};
@@ -46,6 +46,9 @@ impl DirectedLists {
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Scratch {
     candidates: Vec<Vec<Candidate>>,
+    /// Per chunk: the selection's (key, position) pairs ([`select`]).
+    #[serde(skip)]
+    keys: Vec<Vec<u64>>,
     reports: Vec<KnnReport>,
     cell_max: Vec<f32>,
     smoothed: Vec<f32>,
@@ -70,6 +73,9 @@ impl Scratch {
         directed.lens.resize(rows, 0);
         if self.candidates.len() < n_chunks {
             self.candidates.resize_with(n_chunks, Vec::new);
+        }
+        if self.keys.len() < n_chunks {
+            self.keys.resize_with(n_chunks, Vec::new);
         }
         self.reports.clear();
         self.reports.resize(n_chunks, KnnReport::default());
@@ -131,6 +137,7 @@ pub(crate) fn select_nearest(
     let (m, sa, n_chunks) = scratch.prepare(directed, rows, n);
     let cell = grid.cell_edge();
     let floor = 1e-3 * cell;
+    let simd = q.filter.simd();
 
     directed
         .indices
@@ -138,9 +145,10 @@ pub(crate) fn select_nearest(
         .zip(directed.lens.par_chunks_mut(CHUNK_ROWS))
         .zip(cutoff.par_chunks_mut(CHUNK_ROWS))
         .zip(scratch.candidates[..n_chunks].par_iter_mut())
+        .zip(scratch.keys[..n_chunks].par_iter_mut())
         .zip(scratch.reports.par_iter_mut())
         .enumerate()
-        .for_each(|(chunk, ((((idx, lens), cut), cand), rep))| {
+        .for_each(|(chunk, (((((idx, lens), cut), cand), keys), rep))| {
             for (k, len) in lens.iter_mut().enumerate() {
                 let i = chunk * CHUNK_ROWS + k;
                 let x = pos[i];
@@ -166,11 +174,12 @@ pub(crate) fn select_nearest(
                     }
                 }
                 let mut ring = 1;
+                let slot = &mut idx[k * sa..(k + 1) * sa];
                 if cand.is_empty() {
                     grid.for_each_run(c, 1, |a, b| gather(q, (a, b), x, i, f32::INFINITY, cand));
                 }
                 let rc2 = loop {
-                    let rc2 = select(cand, m);
+                    let rc2 = select(cand, m, slot, keys, simd);
                     if ring == 1 {
                         rep.fewer_than_n += (cand.len() < m) as usize;
                         rep.beyond_cell += (rc2 > cell * cell) as usize;
@@ -189,12 +198,7 @@ pub(crate) fn select_nearest(
                         gather(q, (a, b), x, i, f32::INFINITY, cand)
                     });
                 };
-                let take = cand.len().min(m);
-                let slot = &mut idx[k * sa..k * sa + take];
-                for (s, c) in slot.iter_mut().zip(cand[..take].iter()) {
-                    *s = c.j;
-                }
-                *len = take as u32;
+                *len = cand.len().min(m) as u32;
                 let mut rc = rc2.sqrt().max(floor);
                 if cand.len() < m && !grid.block_covers_grid(c, ring) {
                     // Fewer than N in the block: the N-th neighbour lies beyond it, so the
@@ -244,67 +248,74 @@ pub(crate) fn reselect(
     scratch.excess.resize(n_chunks, f32::NEG_INFINITY);
     let cell = grid.cell_edge();
     let floor = 1e-3 * cell;
+    let simd = q.filter.simd();
     directed
         .indices
         .par_chunks_mut(CHUNK_ROWS * sa)
         .zip(directed.lens.par_chunks_mut(CHUNK_ROWS))
         .zip(cutoff[..rows].par_chunks_mut(CHUNK_ROWS))
         .zip(scratch.candidates[..n_chunks].par_iter_mut())
+        .zip(scratch.keys[..n_chunks].par_iter_mut())
         .zip(scratch.reports.par_iter_mut())
         .zip(scratch.excess.par_iter_mut())
         .enumerate()
-        .for_each(|(chunk, (((((idx, lens), cut), cand), rep), excess))| {
-            for (k, len) in lens.iter_mut().enumerate() {
-                let i = chunk * CHUNK_ROWS + k;
-                let x = pos[i];
-                // The N nearest now lie within `reach_i − s + 2δ` (the N−1 nearest at the
-                // build were within `reach_i − s` and each pair has closed by at most 2δ):
-                // only the candidates within it are selected from, unless fewer than N−1 are.
-                let pre = reach[i] - prefilter;
-                let pre2 = pre * pre;
-                cand.clear();
-                let gather = |row: &[u32], cand: &mut Vec<Candidate>, r2: f32| {
-                    cand.reserve(row.len());
-                    let spare = &mut cand.spare_capacity_mut()[..row.len()];
-                    let mut n = 0;
-                    for &j in row {
-                        let d2 = super::verlet::dist2(x, pos[j as usize]);
-                        spare[n].write(Candidate { d2, j });
-                        n += (d2 <= r2) as usize;
-                    }
-                    let len = cand.len() + n;
-                    // SAFETY: the first `n ≤ row.len()` spare slots were written above.
-                    unsafe { cand.set_len(len) };
-                };
-                gather(kept_fluid.row(i), cand, pre2);
-                if q.walls_count {
-                    gather(kept_walls.row(i), cand, pre2);
-                }
-                if cand.len() < m {
+        .for_each(
+            |(chunk, ((((((idx, lens), cut), cand), keys), rep), excess))| {
+                for (k, len) in lens.iter_mut().enumerate() {
+                    let i = chunk * CHUNK_ROWS + k;
+                    let x = pos[i];
+                    // The N nearest now lie within `reach_i − s + 2δ` (the N−1 nearest at the
+                    // build were within `reach_i − s` and each pair has closed by at most 2δ):
+                    // only the candidates within it are selected from, unless fewer than N−1 are.
+                    let pre = reach[i] - prefilter;
+                    let pre2 = pre * pre;
                     cand.clear();
-                    gather(kept_fluid.row(i), cand, f32::INFINITY);
+                    let gather = |row: &[u32], cand: &mut Vec<Candidate>, r2: f32| {
+                        #[cfg(target_arch = "x86_64")]
+                        if simd == Simd::Avx512 {
+                            // SAFETY: `Simd::Avx512` is set only on CPUs with AVX-512F and
+                            // POPCNT; kept entries index `pos`.
+                            unsafe { super::verlet::kept512::candidates(pos, row, x, r2, cand) };
+                            return;
+                        }
+                        cand.reserve(row.len());
+                        let spare = &mut cand.spare_capacity_mut()[..row.len()];
+                        let mut n = 0;
+                        for &j in row {
+                            let d2 = super::verlet::dist2(x, pos[j as usize]);
+                            spare[n].write(Candidate { d2, j });
+                            n += (d2 <= r2) as usize;
+                        }
+                        let len = cand.len() + n;
+                        // SAFETY: the first `n ≤ row.len()` spare slots were written above.
+                        unsafe { cand.set_len(len) };
+                    };
+                    gather(kept_fluid.row(i), cand, pre2);
                     if q.walls_count {
-                        gather(kept_walls.row(i), cand, f32::INFINITY);
+                        gather(kept_walls.row(i), cand, pre2);
                     }
+                    if cand.len() < m {
+                        cand.clear();
+                        gather(kept_fluid.row(i), cand, f32::INFINITY);
+                        if q.walls_count {
+                            gather(kept_walls.row(i), cand, f32::INFINITY);
+                        }
+                    }
+                    let rc2 = select(cand, m, &mut idx[k * sa..(k + 1) * sa], keys, simd);
+                    *len = cand.len().min(m) as u32;
+                    let rc = rc2.sqrt().max(floor);
+                    cut[k] = rc;
+                    rep.fewer_than_n += (cand.len() < m) as usize;
+                    rep.beyond_cell += (rc2 > cell * cell) as usize;
+                    rep.max_cutoff_bits = rep.max_cutoff_bits.max(rc.to_bits());
+                    *excess = if cand.len() < m {
+                        f32::INFINITY
+                    } else {
+                        excess.max(rc - reach[i])
+                    };
                 }
-                let rc2 = select(cand, m);
-                let take = cand.len().min(m);
-                for (s, c) in idx[k * sa..k * sa + take].iter_mut().zip(&cand[..take]) {
-                    *s = c.j;
-                }
-                *len = take as u32;
-                let rc = rc2.sqrt().max(floor);
-                cut[k] = rc;
-                rep.fewer_than_n += (cand.len() < m) as usize;
-                rep.beyond_cell += (rc2 > cell * cell) as usize;
-                rep.max_cutoff_bits = rep.max_cutoff_bits.max(rc.to_bits());
-                *excess = if cand.len() < m {
-                    f32::INFINITY
-                } else {
-                    excess.max(rc - reach[i])
-                };
-            }
-        });
+            },
+        );
     let report = scratch
         .reports
         .iter()
@@ -360,18 +371,167 @@ fn gather(
     }
 }
 
-/// Partition `cand` so that its first `m` entries are the `m` nearest; return the squared
-/// distance of the farthest of them (of all candidates when there are no more than `m`).
+/// Write the points of the `m` nearest candidates into `out`, in candidate order, and return
+/// the m-th smallest squared distance; with no more than `m` candidates, all of them and the
+/// largest. Candidates tied at the m-th distance are taken in candidate order, so the
+/// selection is "the m smallest `(d², position)`", the same whichever path runs (`simd`)
+/// and on any number of threads. `cand` is left as it is, so that more candidates may be
+/// appended and the selection run again; `keys` is scratch.
+///
+/// Up to [`RANKED`] candidates (the kept lists' rows) on AVX-512, each candidate's rank is
+/// counted against all the others in registers, branch-free; otherwise a partial sort of
+/// the `(d², position)` keys as integers finds the m-th.
 #[inline]
-fn select(cand: &mut [Candidate], m: usize) -> f32 {
+fn select(cand: &[Candidate], m: usize, out: &mut [u32], keys: &mut Vec<u64>, simd: Simd) -> f32 {
     if m == 0 {
         return 0.0;
     }
     if cand.len() <= m {
+        for (o, c) in out.iter_mut().zip(cand) {
+            *o = c.j;
+        }
         return cand.iter().fold(0.0, |acc, c| acc.max(c.d2));
     }
-    cand.select_nth_unstable_by(m - 1, |p, q| p.d2.total_cmp(&q.d2));
-    cand[m - 1].d2
+    #[cfg(target_arch = "x86_64")]
+    if simd == Simd::Avx512 && cand.len() <= RANKED {
+        // SAFETY: `Simd::Avx512` is set only on CPUs with AVX-512F (and POPCNT, which every
+        // AVX-512 CPU has: `Simd::detect`); 0 < m < len ≤ RANKED
+        // and `out` has room for m.
+        return unsafe { ranked::select(cand, m, &mut out[..m]) };
+    }
+    let _ = simd;
+    // Squared distances are non-negative, so their bit patterns order as the values do.
+    let key = |p: usize, c: &Candidate| ((c.d2.to_bits() as u64) << 32) | p as u64;
+    keys.clear();
+    keys.extend(cand.iter().enumerate().map(|(p, c)| key(p, c)));
+    let (_, &mut t, _) = keys.select_nth_unstable(m - 1);
+    let mut w = 0;
+    for (p, c) in cand.iter().enumerate() {
+        if key(p, c) <= t {
+            out[w] = c.j;
+            w += 1;
+        }
+    }
+    debug_assert_eq!(w, m);
+    f32::from_bits((t >> 32) as u32)
+}
+
+/// The largest row [`select`] ranks in registers (four of sixteen lanes): most kept rows
+/// after the pre-filter. (Six registers, for 96, ran no faster.)
+const RANKED: usize = 64;
+
+#[cfg(target_arch = "x86_64")]
+mod ranked {
+    //! [`super::select`] by ranks: the rank of candidate `l` is the number of candidates
+    //! with a smaller d², counted for sixteen candidates at a time against each candidate in
+    //! turn (one compare and one masked add a register); the candidates of rank below `m`
+    //! are the selection, and where several tie at the m-th distance only the first of them
+    //! in candidate order are kept.
+    use super::{Candidate, RANKED};
+    use std::arch::x86_64::*;
+
+    const REGS: usize = RANKED / 16;
+
+    /// # Safety
+    /// The CPU has AVX-512F and POPCNT; `0 < m < cand.len() ≤ RANKED`, `out.len() == m`.
+    #[target_feature(enable = "avx512f,popcnt")]
+    pub(super) unsafe fn select(cand: &[Candidate], m: usize, out: &mut [u32]) -> f32 {
+        // SAFETY: the features are enabled here; the bounds are the caller's.
+        unsafe {
+            match cand.len().div_ceil(16) {
+                1 => select_in::<1>(cand, m, out),
+                2 => select_in::<2>(cand, m, out),
+                3 => select_in::<3>(cand, m, out),
+                _ => select_in::<REGS>(cand, m, out),
+            }
+        }
+    }
+
+    /// [`select`] with the candidates in `R` registers.
+    #[inline(always)]
+    unsafe fn select_in<const R: usize>(cand: &[Candidate], m: usize, out: &mut [u32]) -> f32 {
+        let n = cand.len();
+        let p = cand.as_ptr() as *const i32;
+        // SAFETY (whole body): register operations, loads of lanes inside `cand` (masked
+        // lanes are not read), and stores of at most m lanes into `out`.
+        unsafe {
+            // Even lanes of two registers of (d², j) pairs are the keys, odd lanes the points.
+            let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+            let odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+            let max = _mm512_set1_epi32(-1);
+            let mut key = [max; R];
+            let mut pts = [_mm512_setzero_si512(); R];
+            let mut live = [0u16; R];
+            for r in 0..R {
+                let half = |h: usize| {
+                    let first = 16 * r + 8 * h; // candidate
+                    let count = n.saturating_sub(first).min(8);
+                    ((1u32 << (2 * count)) - 1) as u16
+                };
+                let a = _mm512_maskz_loadu_epi32(half(0), p.add(32 * r));
+                let b = _mm512_maskz_loadu_epi32(half(1), p.add(32 * r + 16));
+                live[r] = ((1u32 << n.saturating_sub(16 * r).min(16)) - 1) as u16;
+                // Missing candidates get the largest key: never nearer than a real one.
+                key[r] =
+                    _mm512_mask_blend_epi32(live[r], max, _mm512_permutex2var_epi32(a, even, b));
+                pts[r] = _mm512_permutex2var_epi32(a, odd, b);
+            }
+            let one = _mm512_set1_epi32(1);
+            let mut rank = [_mm512_setzero_si512(); R];
+            for c in cand {
+                let ki = _mm512_set1_epi32(c.d2.to_bits() as i32);
+                for r in 0..R {
+                    let nearer = _mm512_cmpgt_epu32_mask(key[r], ki); // k_i < k_l
+                    rank[r] = _mm512_mask_add_epi32(rank[r], nearer, rank[r], one);
+                }
+            }
+            let vm = _mm512_set1_epi32(m as i32);
+            let mut sel = [0u16; R];
+            let mut total = 0;
+            for r in 0..R {
+                sel[r] = _mm512_mask_cmplt_epu32_mask(live[r], rank[r], vm);
+                total += sel[r].count_ones() as usize;
+            }
+            let mut rc2 = 0u32;
+            for r in 0..R {
+                rc2 = rc2.max(_mm512_mask_reduce_max_epu32(sel[r], key[r]));
+            }
+            if total > m {
+                // Ties at the m-th distance: all of them have rank below m. Keep those
+                // nearer, and of the tied the first in candidate order.
+                let t = _mm512_set1_epi32(rc2 as i32);
+                let mut need = m;
+                for r in 0..R {
+                    need -= _mm512_mask_cmplt_epu32_mask(sel[r], key[r], t).count_ones() as usize;
+                }
+                for r in 0..R {
+                    let mut tied = _mm512_mask_cmpeq_epu32_mask(sel[r], key[r], t);
+                    let mut keep = 0u16;
+                    while tied != 0 && need > 0 {
+                        let low = tied & tied.wrapping_neg();
+                        keep |= low;
+                        tied &= !low;
+                        need -= 1;
+                    }
+                    sel[r] = (sel[r] & !_mm512_mask_cmpeq_epu32_mask(sel[r], key[r], t)) | keep;
+                }
+            }
+            let mut w = 0;
+            for r in 0..R {
+                let count = sel[r].count_ones() as usize;
+                // Compressed in a register and stored under a mask of the first `count`
+                // lanes: a compress-store to memory is microcoded on Zen 4.
+                _mm512_mask_storeu_epi32(
+                    out.as_mut_ptr().add(w).cast(),
+                    ((1u32 << count) - 1) as u16,
+                    _mm512_maskz_compress_epi32(sel[r], pts[r]),
+                );
+                w += count;
+            }
+            debug_assert_eq!(w, m);
+            f32::from_bits(rc2)
+        }
+    }
 }
 
 /// Fill `fluid` and `walls` with the symmetric interaction sets
@@ -441,4 +601,49 @@ pub(crate) fn union_lists(
             grid.for_each_run(c, rings, &mut scan);
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `select` against a full sort: the m smallest `(d², position)` in candidate order and
+    /// the m-th distance, for the ranked and the partial-sort paths alike; with ties and
+    /// without, rows short and long.
+    #[test]
+    fn select_takes_the_m_nearest_in_candidate_order() {
+        let mut s = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        };
+        let mut keys = Vec::new();
+        for case in 0..4000 {
+            let len = 1 + (next() % 120) as usize;
+            let m = 1 + (next() % 70) as usize;
+            // Few distinct values in some cases (ties at the m-th), many in others.
+            let levels = if case % 3 == 0 { 5 } else { 1 << 20 };
+            let cand: Vec<Candidate> = (0..len)
+                .map(|_| Candidate {
+                    d2: (next() % levels) as f32 * 1e-3,
+                    j: (next() % 1_000_000) as u32,
+                })
+                .collect();
+            let mut order: Vec<usize> = (0..len).collect();
+            order.sort_by(|&a, &b| cand[a].d2.total_cmp(&cand[b].d2).then(a.cmp(&b)));
+            let take = len.min(m);
+            let mut chosen = order[..take].to_vec();
+            chosen.sort();
+            let want: Vec<u32> = chosen.iter().map(|&p| cand[p].j).collect();
+            let want_rc2 = cand[order[take - 1]].d2;
+            for simd in [Simd::Scalar, Simd::detect()] {
+                let mut out = vec![u32::MAX; m];
+                let rc2 = select(&cand, m, &mut out, &mut keys, simd);
+                assert_eq!(rc2, want_rc2, "case {case} ({simd:?}): len {len}, m {m}");
+                assert_eq!(&out[..take], &want[..], "case {case} ({simd:?})");
+            }
+        }
+    }
 }

@@ -207,6 +207,19 @@ pub(crate) fn keep_within(
     let pos = q.pos;
     let r2 = rcut * rcut;
     let (kf, kw) = kept;
+    #[cfg(target_arch = "x86_64")]
+    if q.filter.simd() == super::filter::Simd::Avx512 {
+        super::lists::build_pair(fluid, walls, q.layout.n_dynamic, |i, out, out_w| {
+            let x = pos[i];
+            // SAFETY: `Simd::Avx512` is set only on CPUs with AVX-512F and POPCNT; kept
+            // entries index `pos`.
+            unsafe {
+                kept512::keep::<false>(pos, &[], kf.row(i), x, r2, out);
+                kept512::keep::<false>(pos, &[], kw.row(i), x, r2, out_w);
+            }
+        });
+        return;
+    }
     super::lists::build_pair(fluid, walls, q.layout.n_dynamic, |i, out, out_w| {
         let x = pos[i];
         keep_nearer(pos, kf.row(i), x, r2, out);
@@ -225,9 +238,175 @@ pub(crate) fn keep_union(
 ) {
     let pos = q.pos;
     let (kf, kw) = kept;
+    #[cfg(target_arch = "x86_64")]
+    if q.filter.simd() == super::filter::Simd::Avx512 {
+        assert!(cutoff.len() >= pos.len());
+        super::lists::build_pair(fluid, walls, q.layout.n_dynamic, |i, out, out_w| {
+            let (x, ci) = (pos[i], cutoff[i]);
+            // SAFETY: as in `keep_within`; `cutoff` is as long as `pos`.
+            unsafe {
+                kept512::keep::<true>(pos, cutoff, kf.row(i), x, ci, out);
+                kept512::keep::<true>(pos, cutoff, kw.row(i), x, ci, out_w);
+            }
+        });
+        return;
+    }
     super::lists::build_pair(fluid, walls, q.layout.n_dynamic, |i, out, out_w| {
         let (x, ci) = (pos[i], cutoff[i]);
         keep_nearer_either(pos, cutoff, kf.row(i), x, ci, out);
         keep_nearer_either(pos, cutoff, kw.row(i), x, ci, out_w);
     });
+}
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod kept512 {
+    //! The kept lists' distance tests on sixteen candidates at a time: the candidates'
+    //! positions by 128-bit loads and a transpose (the kept entries are scattered indices),
+    //! the same `(dx² + dy²) + dz²` without fused multiply-adds as [`super::dist2`], so the
+    //! lists are bitwise those of the scalar loops.
+    use crate::neighbors::filter::Candidate;
+    use glam::Vec3A;
+    use std::arch::x86_64::*;
+
+    /// The first `count` lanes (0 to 16).
+    #[inline(always)]
+    fn first(count: usize) -> __mmask16 {
+        ((1u32 << count) - 1) as u16
+    }
+
+    /// The squared distances from `x` to the points `idx[..16]` (lanes past `live` are
+    /// computed from point 0 and must be masked by the caller), and the indices.
+    ///
+    /// # Safety
+    /// AVX-512F; every index of `idx[..live]` is below `pos.len()`, which is not empty.
+    #[inline(always)]
+    unsafe fn dist2_16(pos: &[Vec3A], idx: &[u32], live: usize, x: Vec3A) -> (__m512, __m512i) {
+        let mut j = [0u32; 16];
+        let base = pos.as_ptr() as *const f32;
+        // SAFETY: the masked load reads `idx[..live]` only (a copy of variable length would
+        // call memcpy); every index is in `pos` (missing lanes read point 0).
+        unsafe {
+            let v = _mm512_maskz_loadu_epi32(first(live), idx.as_ptr().cast());
+            _mm512_storeu_si512(j.as_mut_ptr().cast(), v);
+            let p = |l: usize| base.add(4 * j[l] as usize);
+            // Register r takes the points r, 4 + r, 8 + r, 12 + r, so that after the 4 × 4
+            // transposes lane l holds point l.
+            let mut m = [_mm512_setzero_ps(); 4];
+            for (r, m) in m.iter_mut().enumerate() {
+                let v = _mm512_castps128_ps512(_mm_loadu_ps(p(r)));
+                let v = _mm512_insertf32x4::<1>(v, _mm_loadu_ps(p(4 + r)));
+                let v = _mm512_insertf32x4::<2>(v, _mm_loadu_ps(p(8 + r)));
+                *m = _mm512_insertf32x4::<3>(v, _mm_loadu_ps(p(12 + r)));
+            }
+            let t0 = _mm512_unpacklo_ps(m[0], m[1]);
+            let t1 = _mm512_unpackhi_ps(m[0], m[1]);
+            let t2 = _mm512_unpacklo_ps(m[2], m[3]);
+            let t3 = _mm512_unpackhi_ps(m[2], m[3]);
+            let (pd, ps) = (_mm512_castps_pd, _mm512_castpd_ps);
+            let px = ps(_mm512_unpacklo_pd(pd(t0), pd(t2)));
+            let py = ps(_mm512_unpackhi_pd(pd(t0), pd(t2)));
+            let pz = ps(_mm512_unpacklo_pd(pd(t1), pd(t3)));
+            let dx = _mm512_sub_ps(_mm512_set1_ps(x.x), px);
+            let dy = _mm512_sub_ps(_mm512_set1_ps(x.y), py);
+            let dz = _mm512_sub_ps(_mm512_set1_ps(x.z), pz);
+            let d2 = _mm512_add_ps(
+                _mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)),
+                _mm512_mul_ps(dz, dz),
+            );
+            (d2, v)
+        }
+    }
+
+    /// Append the entries `j` of `kept` with `|x − p_j|² < r2` (`r` = r2, the rcut test) or,
+    /// with `EITHER`, `< max(r, cutoff[j])²` (the knn union test), in their order.
+    ///
+    /// # Safety
+    /// AVX-512F and POPCNT; every entry of `kept` is below `pos.len()` (and `cutoff.len()`
+    /// with `EITHER`).
+    #[target_feature(enable = "avx512f,popcnt")]
+    pub(crate) unsafe fn keep<const EITHER: bool>(
+        pos: &[Vec3A],
+        cutoff: &[f32],
+        kept: &[u32],
+        x: Vec3A,
+        r: f32,
+        out: &mut Vec<u32>,
+    ) {
+        out.reserve(kept.len());
+        let base = out.len();
+        let mut n = 0;
+        let vr = _mm512_set1_ps(r);
+        for chunk in kept.chunks(16) {
+            let live = first(chunk.len());
+            // SAFETY: indices in bounds (the caller's); the masked store writes
+            // `count ≤ chunk.len()` slots of the reserved capacity.
+            unsafe {
+                let (d2, j) = dist2_16(pos, chunk, chunk.len(), x);
+                let lim = if EITHER {
+                    let c = _mm512_mask_i32gather_ps::<4>(
+                        _mm512_setzero_ps(),
+                        live,
+                        j,
+                        cutoff.as_ptr(),
+                    );
+                    // max(c_j, ci): the second operand wins on NaN, as `f32::max(ci, c_j)`
+                    // keeps ci when c_j is NaN.
+                    let m = _mm512_max_ps(c, vr);
+                    _mm512_mul_ps(m, m)
+                } else {
+                    vr
+                };
+                let hit = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(live, d2, lim);
+                let count = hit.count_ones() as usize;
+                _mm512_mask_storeu_epi32(
+                    out.as_mut_ptr().add(base + n).cast(),
+                    first(count),
+                    _mm512_maskz_compress_epi32(hit, j),
+                );
+                n += count;
+            }
+        }
+        // SAFETY: the first `n` slots past `base` were written.
+        unsafe { out.set_len(base + n) };
+    }
+
+    /// Append `(d², j)` for the entries `j` of `kept` with `|x − p_j|² ≤ r2`, in their order.
+    ///
+    /// # Safety
+    /// AVX-512F and POPCNT; every entry of `kept` is below `pos.len()`.
+    #[target_feature(enable = "avx512f,popcnt")]
+    pub(crate) unsafe fn candidates(
+        pos: &[Vec3A],
+        kept: &[u32],
+        x: Vec3A,
+        r2: f32,
+        out: &mut Vec<Candidate>,
+    ) {
+        // Each chunk stores 16 whole pairs (the passing ones first): 16 spare slots.
+        out.reserve(kept.len() + 16);
+        let base = out.len();
+        let mut n = 0;
+        let vr2 = _mm512_set1_ps(r2);
+        // Interleave d² (table a) and j (table b) into (d², j) pairs: lanes 0..8 and 8..16.
+        let lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
+        let hi = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
+        for chunk in kept.chunks(16) {
+            let live = first(chunk.len());
+            // SAFETY: indices in bounds (the caller's); the two 64-byte stores write slots
+            // `base + n .. base + n + 16` with `n ≤` the entries before this chunk, within
+            // the capacity reserved.
+            unsafe {
+                let (d2, j) = dist2_16(pos, chunk, chunk.len(), x);
+                let hit = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(live, d2, vr2);
+                let d = _mm512_maskz_compress_ps(hit, d2);
+                let i = _mm512_castsi512_ps(_mm512_maskz_compress_epi32(hit, j));
+                let dst = out.as_mut_ptr().add(base + n).cast::<f32>();
+                _mm512_storeu_ps(dst, _mm512_permutex2var_ps(d, lo, i));
+                _mm512_storeu_ps(dst.add(16), _mm512_permutex2var_ps(d, hi, i));
+                n += hit.count_ones() as usize;
+            }
+        }
+        // SAFETY: the first `n` slots past `base` hold the passing pairs.
+        unsafe { out.set_len(base + n) };
+    }
 }
