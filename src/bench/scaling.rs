@@ -62,6 +62,8 @@ pub struct Point {
     pub phases: PhaseTimes,
     /// Bytes held by the solver's arrays.
     pub solver_bytes: usize,
+    /// The same, part by part ([`crate::solver::Solver::memory_parts`]).
+    pub memory: Vec<(&'static str, usize)>,
     /// Partner-list entries (fluid and wall partners of the fluid rows) at the end: each is
     /// one pair evaluation per pair pass.
     pub pairs: usize,
@@ -192,6 +194,7 @@ pub fn run(base: &Scenario, plan: &ScalingPlan, out: &Path) -> Result<String, St
                     walls: r.solver.particles.n_wall,
                     phases: r.best.expect("at least one round"),
                     solver_bytes: r.solver.memory_bytes(),
+                    memory: r.solver.memory_parts().to_vec(),
                     pairs: r.solver.search.interactions.total() + r.solver.search.walls.total(),
                     passes: {
                         let sp = &r.solver.params;
@@ -427,5 +430,36 @@ fn report(
         sp.markdown()
     );
     std::fs::write(out.join("scaling.md"), &md).map_err(io)?;
+    // Where the bytes are: per particle (fluid and walls), part by part.
+    let parts: Vec<&str> = pts
+        .first()
+        .map(|p| p.memory.iter().map(|(n, _)| *n).collect())
+        .unwrap_or_default();
+    let mut header = vec!["fluid", "walls", "method", "threads", "total"];
+    header.extend(&parts);
+    let mut mem = Table::new(&header);
+    for p in pts {
+        let n_all = (p.fluid + p.walls).max(1) as f64;
+        let mut row = vec![
+            p.fluid.to_string(),
+            p.walls.to_string(),
+            p.label.to_string(),
+            p.threads.to_string(),
+            format!("{:.0}", p.solver_bytes as f64 / n_all),
+        ];
+        row.extend(
+            p.memory
+                .iter()
+                .map(|(_, b)| format!("{:.1}", *b as f64 / n_all)),
+        );
+        mem.row(row);
+    }
+    let mem_md = format!(
+        "# bench scaling: the solver's bytes per particle, part by part\n\nCapacities of the \
+         arrays at the end of each point, over fluid and wall particles ({}).\n\n{}\n",
+        base.name,
+        mem.markdown()
+    );
+    std::fs::write(out.join("memory.md"), mem_md).map_err(io)?;
     Ok(md)
 }

@@ -16,6 +16,9 @@ pub struct DirectedLists {
     stride: usize,
     indices: Vec<u32>,
     lens: Vec<u32>,
+    /// The rows' entries are kept (else only their lengths: nothing read them).
+    #[serde(default)]
+    kept: bool,
 }
 
 impl DirectedLists {
@@ -24,8 +27,13 @@ impl DirectedLists {
         self.lens.len()
     }
 
-    /// The selected neighbours of row `r` (unordered; the point itself excluded).
+    /// The selected neighbours of row `r` (in candidate order; the point itself excluded).
+    /// Panics unless the lists were kept ([`super::NeighborSearch::keep_directed`]).
     pub fn row(&self, r: usize) -> &[u32] {
+        assert!(
+            self.kept,
+            "the N-nearest lists were not kept for this search"
+        );
         let s = r * self.stride.max(1);
         &self.indices[s..s + self.lens[r] as usize]
     }
@@ -59,17 +67,25 @@ impl Scratch {
     /// Size the directed lists (stride N−1) and the per-chunk candidates and reports for
     /// `rows` rows (buffers are kept). Returns N−1, the row stride (at least 1) and the
     /// number of chunks.
+    /// Without `keep`, the directed lists hold one row's slots per chunk, which every row
+    /// of the chunk writes in turn; the returned chunk length is then `sa`.
     fn prepare(
         &mut self,
         directed: &mut DirectedLists,
         rows: usize,
         n: usize,
-    ) -> (usize, usize, usize) {
+        keep: bool,
+    ) -> (usize, usize, usize, usize) {
         let m = n.saturating_sub(1); // others wanted
         let sa = m.max(1);
         let n_chunks = rows.div_ceil(CHUNK_ROWS);
         directed.stride = m;
-        directed.indices.resize(n_chunks * CHUNK_ROWS * sa, 0);
+        directed.kept = keep;
+        let per_chunk = if keep { CHUNK_ROWS * sa } else { sa };
+        directed.indices.resize(n_chunks * per_chunk, 0);
+        if !keep {
+            directed.indices.shrink_to_fit();
+        }
         directed.lens.resize(rows, 0);
         if self.candidates.len() < n_chunks {
             self.candidates.resize_with(n_chunks, Vec::new);
@@ -79,7 +95,7 @@ impl Scratch {
         }
         self.reports.clear();
         self.reports.resize(n_chunks, KnnReport::default());
-        (m, sa, n_chunks)
+        (m, sa, n_chunks, per_chunk)
     }
 }
 
@@ -122,11 +138,14 @@ pub(crate) fn smooth_cutoffs(
 /// `exact`, rows whose N-th neighbour could lie outside the scanned block are widened ring
 /// by ring until the list is provably the true N nearest. `skip_far_cells` allows the
 /// guaranteed-radius shortcut (same result, less work); without it every row selects from its
-/// whole block, as the paper does. `filter` holds the same positions as `pos`.
+/// whole block, as the paper does. `filter` holds the same positions as `pos`. Without
+/// `keep` only the rows' lengths are kept in `directed`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn select_nearest(
     q: &Search<'_>,
     n: usize,
     exact: bool,
+    keep: bool,
     directed: &mut DirectedLists,
     cutoff: &mut [f32],
     scratch: &mut Scratch,
@@ -134,14 +153,14 @@ pub(crate) fn select_nearest(
     let (grid, pos) = (q.grid, q.pos);
     let (layout, skip_far_cells) = (q.layout, q.skip_far_cells);
     let rows = layout.n_dynamic;
-    let (m, sa, n_chunks) = scratch.prepare(directed, rows, n);
+    let (m, sa, n_chunks, per_chunk) = scratch.prepare(directed, rows, n, keep);
     let cell = grid.cell_edge();
     let floor = 1e-3 * cell;
     let simd = q.filter.simd();
 
     directed
         .indices
-        .par_chunks_mut(CHUNK_ROWS * sa)
+        .par_chunks_mut(per_chunk)
         .zip(directed.lens.par_chunks_mut(CHUNK_ROWS))
         .zip(cutoff.par_chunks_mut(CHUNK_ROWS))
         .zip(scratch.candidates[..n_chunks].par_iter_mut())
@@ -174,7 +193,8 @@ pub(crate) fn select_nearest(
                     }
                 }
                 let mut ring = 1;
-                let slot = &mut idx[k * sa..(k + 1) * sa];
+                let at = if keep { k * sa } else { 0 };
+                let slot = &mut idx[at..at + sa];
                 if cand.is_empty() {
                     grid.for_each_run(c, 1, |a, b| gather(q, (a, b), x, i, f32::INFINITY, cand));
                 }
@@ -228,7 +248,8 @@ pub(crate) fn select_nearest(
 /// `rcut_i − reach_i` over the rows (infinite for a row with fewer than N−1 candidates):
 /// the caller compares it with the displacements since the candidates were found, which
 /// decides whether the selection is provably the true N nearest. `prefilter` is `s − 2δ`
-/// (skin less twice the largest displacement since the build) less a rounding margin.
+/// (skin less twice the largest displacement since the build) less a rounding margin;
+/// `keep` as in [`select_nearest`].
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn reselect(
     q: &Search<'_>,
@@ -237,13 +258,14 @@ pub(crate) fn reselect(
     n: usize,
     reach: &[f32],
     prefilter: f32,
+    keep: bool,
     directed: &mut DirectedLists,
     cutoff: &mut [f32],
     scratch: &mut Scratch,
 ) -> (KnnReport, f32) {
     let (grid, pos) = (q.grid, q.pos);
     let rows = q.layout.n_dynamic;
-    let (m, sa, n_chunks) = scratch.prepare(directed, rows, n);
+    let (m, sa, n_chunks, per_chunk) = scratch.prepare(directed, rows, n, keep);
     scratch.excess.clear();
     scratch.excess.resize(n_chunks, f32::NEG_INFINITY);
     let cell = grid.cell_edge();
@@ -251,7 +273,7 @@ pub(crate) fn reselect(
     let simd = q.filter.simd();
     directed
         .indices
-        .par_chunks_mut(CHUNK_ROWS * sa)
+        .par_chunks_mut(per_chunk)
         .zip(directed.lens.par_chunks_mut(CHUNK_ROWS))
         .zip(cutoff[..rows].par_chunks_mut(CHUNK_ROWS))
         .zip(scratch.candidates[..n_chunks].par_iter_mut())
@@ -301,7 +323,8 @@ pub(crate) fn reselect(
                             gather(kept_walls.row(i), cand, f32::INFINITY);
                         }
                     }
-                    let rc2 = select(cand, m, &mut idx[k * sa..(k + 1) * sa], keys, simd);
+                    let at = if keep { k * sa } else { 0 };
+                    let rc2 = select(cand, m, &mut idx[at..at + sa], keys, simd);
                     *len = cand.len().min(m) as u32;
                     let rc = rc2.sqrt().max(floor);
                     cut[k] = rc;

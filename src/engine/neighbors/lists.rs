@@ -1,6 +1,7 @@
-//! Flat (CSR) neighbour lists: one `offsets` array and one `indices` array, built in
-//! parallel in fixed-size chunks of rows whose buffers are kept between steps, so a warmed-up
-//! step allocates nothing and the result does not depend on the thread count.
+//! Flat (CSR) neighbour lists: one `offsets` array over all rows and the entries, built in
+//! parallel in fixed-size chunks of rows whose buffers hold the entries and are kept between
+//! steps, so a warmed-up step allocates nothing, copies nothing, and the result does not
+//! depend on the thread count.
 use serde::{Deserialize, Serialize};
 
 use rayon::prelude::*;
@@ -12,18 +13,23 @@ pub(crate) const CHUNK_ROWS: usize = 256;
 struct ChunkBuf {
     indices: Vec<u32>,
     counts: Vec<u32>,
-    second: Vec<u32>,
-    second_counts: Vec<u32>,
 }
 
-/// Neighbour lists in compressed sparse row form.
+/// Neighbour lists in compressed sparse row form: one `offsets` array over all rows, the
+/// entries either in one flat array or, when built in parallel ([`build_pair`]), in the
+/// per-chunk buffers the build filled (`CHUNK_ROWS` rows each, one after the other in the
+/// offsets' numbering), so that the entries are held once and never copied.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct NeighborLists {
     offsets: Vec<u32>,
+    /// The entries, when not chunked.
     indices: Vec<u32>,
     chunks: Vec<ChunkBuf>,
-    /// Scratch: the first offset of each chunk of rows.
+    /// The first offset of each chunk of rows.
     chunk_base: Vec<u32>,
+    /// The entries are in `chunks` (built by [`build_pair`]), not in `indices`.
+    #[serde(default)]
+    chunked: bool,
 }
 
 impl NeighborLists {
@@ -35,7 +41,14 @@ impl NeighborLists {
     /// Neighbours of row `r` (particle indices, the particle itself excluded).
     #[inline]
     pub fn row(&self, r: usize) -> &[u32] {
-        &self.indices[self.offsets[r] as usize..self.offsets[r + 1] as usize]
+        let (s, e) = (self.offsets[r], self.offsets[r + 1]);
+        if self.chunked {
+            let c = r / CHUNK_ROWS;
+            let base = self.chunk_base[c];
+            &self.chunks[c].indices[(s - base) as usize..(e - base) as usize]
+        } else {
+            &self.indices[s as usize..e as usize]
+        }
     }
 
     /// Length of row `r`.
@@ -45,13 +58,22 @@ impl NeighborLists {
     }
 
     /// All entries, row after row.
-    pub fn indices_flat(&self) -> &[u32] {
-        &self.indices
+    pub fn entries(&self) -> impl Iterator<Item = &u32> {
+        let n_chunks = if self.chunked {
+            self.rows().div_ceil(CHUNK_ROWS)
+        } else {
+            0
+        };
+        let flat: &[u32] = if self.chunked { &[] } else { &self.indices };
+        self.chunks[..n_chunks]
+            .iter()
+            .flat_map(|c| c.indices.iter())
+            .chain(flat)
     }
 
     /// Total number of stored (directed) entries.
     pub fn total(&self) -> usize {
-        self.indices.len()
+        self.offsets.last().copied().unwrap_or(0) as usize
     }
 
     /// The CSR offsets (`rows + 1` entries).
@@ -65,19 +87,13 @@ impl NeighborLists {
             + self
                 .chunks
                 .iter()
-                .map(|c| {
-                    4 * (c.indices.capacity()
-                        + c.counts.capacity()
-                        + c.second.capacity()
-                        + c.second_counts.capacity())
-                })
+                .map(|c| 4 * (c.indices.capacity() + c.counts.capacity()))
                 .sum::<usize>()
     }
 
     /// Rebuild the lists for `rows` rows; `fill(row, out)` appends the neighbours of a row.
     pub fn build(&mut self, rows: usize, fill: impl Fn(usize, &mut Vec<u32>) + Sync) {
-        let mut unused = NeighborLists::default();
-        build_pair(self, &mut unused, rows, |row, a, _| fill(row, a));
+        fill_chunks(self, None, rows, |row, a, _| fill(row, a));
     }
 
     /// Set the offsets from per-row counts and return the index array (of the total
@@ -90,6 +106,7 @@ impl NeighborLists {
             acc += c;
             self.offsets.push(acc);
         }
+        self.chunked = false;
         self.indices.resize(acc as usize, 0);
         &mut self.indices
     }
@@ -103,87 +120,70 @@ pub(crate) fn build_pair(
     rows: usize,
     fill: impl Fn(usize, &mut Vec<u32>, &mut Vec<u32>) + Sync,
 ) {
+    fill_chunks(a, Some(b), rows, fill);
+}
+
+/// [`build_pair`], or one list when `b` is `None` (its entries then go to scratch).
+fn fill_chunks(
+    a: &mut NeighborLists,
+    mut b: Option<&mut NeighborLists>,
+    rows: usize,
+    fill: impl Fn(usize, &mut Vec<u32>, &mut Vec<u32>) + Sync,
+) {
     let n_chunks = rows.div_ceil(CHUNK_ROWS);
-    if a.chunks.len() < n_chunks {
-        a.chunks.resize_with(n_chunks, ChunkBuf::default);
+    for list in [Some(&mut *a), b.as_deref_mut()].into_iter().flatten() {
+        if list.chunks.len() < n_chunks {
+            list.chunks.resize_with(n_chunks, ChunkBuf::default);
+        }
     }
-    a.chunks[..n_chunks]
-        .par_iter_mut()
-        .enumerate()
-        .for_each(|(c, buf)| {
-            buf.indices.clear();
-            buf.counts.clear();
-            buf.second.clear();
-            buf.second_counts.clear();
-            for row in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(rows) {
-                let (na, nb) = (buf.indices.len(), buf.second.len());
-                fill(row, &mut buf.indices, &mut buf.second);
-                buf.counts.push((buf.indices.len() - na) as u32);
-                buf.second_counts.push((buf.second.len() - nb) as u32);
-            }
-        });
-    let all = std::mem::take(&mut a.chunks);
-    let chunks = &all[..n_chunks];
-    for (list, second) in [(&mut *b, true), (&mut *a, false)] {
+    let run = |c: usize, ba: &mut ChunkBuf, bb: &mut ChunkBuf| {
+        ba.indices.clear();
+        ba.counts.clear();
+        bb.indices.clear();
+        bb.counts.clear();
+        for row in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(rows) {
+            let (na, nb) = (ba.indices.len(), bb.indices.len());
+            fill(row, &mut ba.indices, &mut bb.indices);
+            ba.counts.push((ba.indices.len() - na) as u32);
+            bb.counts.push((bb.indices.len() - nb) as u32);
+        }
+    };
+    match b.as_deref_mut() {
+        Some(b) => a.chunks[..n_chunks]
+            .par_iter_mut()
+            .zip(b.chunks[..n_chunks].par_iter_mut())
+            .enumerate()
+            .for_each(|(c, (ba, bb))| run(c, ba, bb)),
+        None => a.chunks[..n_chunks]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(c, ba)| run(c, ba, &mut ChunkBuf::default())),
+    }
+    for list in [Some(a), b].into_iter().flatten() {
         // Each chunk's first offset (a serial pass over chunks, not rows), then the rows'
         // offsets in parallel.
         list.chunk_base.clear();
         let mut acc = 0u32;
-        for buf in chunks {
+        for buf in &list.chunks[..n_chunks] {
             list.chunk_base.push(acc);
-            acc += if second {
-                buf.second.len()
-            } else {
-                buf.indices.len()
-            } as u32;
+            acc += buf.indices.len() as u32;
         }
         list.offsets.resize(rows + 1, 0);
         list.offsets[0] = 0;
         list.offsets[1..]
             .par_chunks_mut(CHUNK_ROWS)
-            .zip(chunks.par_iter())
+            .zip(list.chunks[..n_chunks].par_iter())
             .zip(list.chunk_base.par_iter())
             .for_each(|((out, buf), &base)| {
-                let counts = if second {
-                    &buf.second_counts
-                } else {
-                    &buf.counts
-                };
                 let mut acc = base;
-                for (o, &n) in out.iter_mut().zip(counts) {
+                for (o, &n) in out.iter_mut().zip(&buf.counts) {
                     acc += n;
                     *o = acc;
                 }
             });
-        list.indices.resize(acc as usize, 0);
+        list.indices = Vec::new();
+        list.chunked = true;
     }
-    scatter(&mut a.indices, chunks, false);
-    scatter(&mut b.indices, chunks, true);
-    a.chunks = all;
-}
-
-/// Copy the chunk buffers into the global index array, splitting the work recursively so
-/// that no per-step allocation is needed.
-fn scatter(dst: &mut [u32], chunks: &[ChunkBuf], second: bool) {
-    fn src(c: &ChunkBuf, second: bool) -> &[u32] {
-        if second { &c.second } else { &c.indices }
-    }
-    if chunks.len() <= 8 {
-        let mut at = 0;
-        for c in chunks {
-            let s = src(c, second);
-            dst[at..at + s.len()].copy_from_slice(s);
-            at += s.len();
-        }
-        return;
-    }
-    let mid = chunks.len() / 2;
-    let left: usize = chunks[..mid].iter().map(|c| src(c, second).len()).sum();
-    let (a, b) = dst.split_at_mut(left);
-    rayon::join(
-        || scatter(a, &chunks[..mid], second),
-        || scatter(b, &chunks[mid..], second),
-    );
 }
 
 /// Visit the rows `0..out.len()` of two lists over the same rows in parallel:

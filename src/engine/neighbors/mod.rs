@@ -243,8 +243,15 @@ pub struct NeighborSearch {
     /// Dynamic partners of each of `wall_rows` (the transpose of `walls`).
     pub wall_lists: NeighborLists,
     wall_counts: Vec<u32>,
-    /// knn only: the N−1 nearest other points of each row, `stride = N−1` entries per row.
+    /// knn only: the N−1 nearest other points of each row, `stride = N−1` entries per row
+    /// (their lengths only, unless [`Self::keep_directed`] or the smoothed cut-off reads
+    /// them).
     pub directed: knn::DirectedLists,
+    /// Keep the entries of [`Self::directed`] for a reader outside the search (the grad-h
+    /// terms, the benchmarks' comparisons). On by default; the solver turns it off when
+    /// nothing of its reads them, which saves N−1 indices per fluid particle.
+    #[serde(default = "keep_by_default")]
+    pub keep_directed: bool,
     /// knn only: inexactness counts of the last search.
     pub report: KnnReport,
     /// Skip the cells that no pair within reach can lie in (on by default; the lists are the
@@ -281,6 +288,7 @@ impl NeighborSearch {
             wall_lists: NeighborLists::default(),
             wall_counts: Vec::new(),
             directed: knn::DirectedLists::default(),
+            keep_directed: true,
             report: KnnReport::default(),
             skip_far_cells: true,
             filter: filter::Filter::default(),
@@ -483,6 +491,7 @@ impl NeighborSearch {
         let n_dyn = layout.n_dynamic;
         // The kept lists read `pos` directly: the filter's copy is refreshed at builds.
         let skin = self.skin_length();
+        let keep_directed = self.directed_kept();
         let v = &mut self.verlet;
         let q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
         match self.settings.method {
@@ -508,6 +517,7 @@ impl NeighborSearch {
                     &v.reach,
                     // A little less than s − 2δ, so that rounding cannot drop a neighbour.
                     skin - 2.0 * v.moved * (1.0 + 1e-3) - 1e-3 * skin,
+                    keep_directed,
                     &mut self.directed,
                     &mut cutoff[..n_dyn],
                     &mut self.knn_scratch,
@@ -542,6 +552,14 @@ impl NeighborSearch {
         true
     }
 
+    /// Whether the directed lists' entries are kept: asked for, or read by the smoothed
+    /// cut-off or knn_smooth.
+    fn directed_kept(&self) -> bool {
+        self.keep_directed
+            || self.settings.smooth_cutoff
+            || self.settings.method == Method::KnnSmooth
+    }
+
     /// knn only: the N−1 nearest of each dynamic point into [`Self::directed`] and its
     /// cut-off radius into `cutoff`, without the interaction lists (for benchmarks against
     /// plain kNN searches).
@@ -564,6 +582,7 @@ impl NeighborSearch {
             &q,
             self.settings.neighbors,
             exact,
+            self.directed_kept(),
             &mut self.directed,
             &mut cutoff[..layout.n_dynamic],
             &mut self.knn_scratch,
@@ -598,7 +617,7 @@ impl NeighborSearch {
         self.wall_counts.clear();
         self.wall_counts.resize(layout.n_static, 0);
         let w = &self.walls;
-        for &j in w.indices_flat() {
+        for &j in w.entries() {
             self.wall_counts[j as usize - off] += 1;
         }
         self.wall_rows.clear();
@@ -685,4 +704,9 @@ pub const SMOOTH_REACH: f32 = 1.3;
 /// Rings of cells of edge `cell` needed to reach a radius `r`.
 pub fn rings_for(r: f32, cell: f32) -> usize {
     ((r / cell) * (1.0 - 1e-6)).ceil().max(1.0) as usize
+}
+
+/// [`NeighborSearch::keep_directed`] of a checkpoint written before it existed.
+fn keep_by_default() -> bool {
+    true
 }

@@ -189,7 +189,10 @@ impl Solver {
             n_wall: nw,
         };
         particles.pos.shrink_to_fit();
-        let search = NeighborSearch::new(settings, geometry.domain_lo, geometry.domain_hi, volume);
+        let mut search =
+            NeighborSearch::new(settings, geometry.domain_lo, geometry.domain_hi, volume);
+        // Of the solver only the grad-h terms read the N-nearest lists' entries.
+        search.keep_directed = params.grad_h;
         let g = params.gravity.length();
         let v_ref = 2.0 * (g * fluid_height).sqrt();
         let mut solver = Solver {
@@ -317,6 +320,15 @@ impl Solver {
     pub fn set_params(&mut self, params: SphParams) {
         let old = self.params;
         self.params = params;
+        if params.grad_h && !self.search.keep_directed && self.grad_h_on() {
+            // The grad-h terms read the N-nearest lists, which the last search did not keep:
+            // search again and take the forces of x^n with them, as `set_neighbors` does.
+            self.search.keep_directed = true;
+            self.collect();
+            self.find_neighbors();
+            self.force_density(0.0);
+        }
+        self.search.keep_directed = params.grad_h;
         if old.kernel != params.kernel {
             self.scratch.cache_valid = false;
         }
@@ -474,16 +486,26 @@ impl Solver {
             })
     }
 
-    /// Bytes held by the solver's arrays (particles, lists, grid).
+    /// Bytes held by the solver's arrays (particles, lists, grid): the sum of
+    /// [`Solver::memory_parts`].
     pub fn memory_bytes(&self) -> usize {
-        self.particles.bytes()
-            + self.search.interactions.bytes()
-            + self.search.walls.bytes()
-            + self.search.wall_lists.bytes()
-            + self.search.directed.bytes()
-            + self.search.filter.bytes()
-            + self.search.scratch_bytes()
-            + self.scratch.cache.bytes()
-            + self.scratch.packed.bytes()
+        self.memory_parts().iter().map(|(_, b)| b).sum()
+    }
+
+    /// [`Solver::memory_bytes`] part by part (capacities), named for reports.
+    pub fn memory_parts(&self) -> [(&'static str, usize); 10] {
+        let s = &self.search;
+        [
+            ("particles", self.particles.bytes()),
+            ("fluid partners", s.interactions.bytes()),
+            ("wall partners", s.walls.bytes()),
+            ("walls' fluid lists", s.wall_lists.bytes()),
+            ("knn N nearest", s.directed.bytes()),
+            ("filter coordinates", s.filter.bytes()),
+            ("kept candidates", s.verlet.bytes()),
+            ("grid", s.scratch_bytes() - s.verlet.bytes()),
+            ("pair cache", self.scratch.cache.bytes()),
+            ("packed fields", self.scratch.packed.bytes()),
+        ]
     }
 }
