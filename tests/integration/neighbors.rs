@@ -293,6 +293,7 @@ fn solver_lists_with_walls_equal_brute_force() {
         )
         .unwrap();
         let mut solver = Solver::new(s.setup());
+        solver.keep_nearest_lists(); // the test reads the N nearest
         for _ in 0..30 {
             solver.step().unwrap();
         }
@@ -431,6 +432,7 @@ fn kept_lists_against_brute_force(configs: &[(&str, &[&str])]) {
         )
         .unwrap();
         let mut solver = Solver::new(s.setup());
+        solver.keep_nearest_lists(); // the test reads the N nearest
         for step in 0..300 {
             solver.step().unwrap();
             check_solver_lists(&solver, &format!("{label}, step {step}"));
@@ -449,6 +451,7 @@ fn kept_lists_against_brute_force(configs: &[(&str, &[&str])]) {
                 .unwrap();
             pool.install(|| {
                 let mut solver = Solver::new(s.setup());
+                solver.keep_nearest_lists(); // the test reads the N nearest
                 for _ in 0..80 {
                     solver.step().unwrap();
                 }
@@ -593,6 +596,7 @@ fn a_failed_knn_reselection_falls_back_to_a_fresh_search() {
     )
     .unwrap();
     let mut solver = Solver::new(s.setup());
+    solver.keep_nearest_lists(); // the test reads the N nearest
     let mut checked_after_fallback = 0;
     for step in 0..400 {
         let before = solver.search.verlet.fallbacks;

@@ -313,6 +313,17 @@ impl Solver {
         self.force_density(0.0);
     }
 
+    /// Keep the entries of knn's N-nearest lists (`search.directed`) from now on, for a
+    /// reader outside the solver (a comparison with brute force); the solver itself keeps them
+    /// only for the grad-h terms. The current state's lists are found again, the same lists.
+    pub fn keep_nearest_lists(&mut self) {
+        if !self.search.keep_directed {
+            self.search.keep_directed = true;
+            self.collect();
+            self.find_neighbors();
+        }
+    }
+
     /// Change the physical constants; takes effect at the next step. Before the first step a
     /// change of the rest density, the speed of sound or gravity rebuilds the initial state
     /// (particle mass, hydrostatic densities, the first forces and time step), so that a run
