@@ -39,7 +39,9 @@ impl NeighborLists {
     }
 
     /// Neighbours of row `r` (particle indices, the particle itself excluded).
-    #[inline]
+    // Always inlined: the pair passes call it per row, and as a call it took 1.6–3.2% of
+    // the step's samples.
+    #[inline(always)]
     pub fn row(&self, r: usize) -> &[u32] {
         let (s, e) = (self.offsets[r], self.offsets[r + 1]);
         if self.chunked {
