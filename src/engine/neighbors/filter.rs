@@ -232,7 +232,7 @@ impl Filter {
 }
 
 #[cfg(target_arch = "x86_64")]
-mod avx512 {
+pub(crate) mod avx512 {
     //! The filter on 16 candidates at a time. Masked loads cover the tail of a range (masked
     //! lanes do not touch memory), and `vpcompressd` packs the lanes that pass, in order, in
     //! a register that a masked store appends (`vpcompressd` to memory is microcoded on
@@ -370,6 +370,32 @@ mod avx512 {
         unsafe { out.set_len(base + n) };
     }
 
+    /// Store the lanes of `hit` as (d², j) pairs at `dst`, in lane order; writes 16 whole
+    /// pairs (the passing ones first).
+    ///
+    /// # Safety
+    /// AVX-512F; `dst` has room for 16 candidates.
+    #[inline(always)]
+    pub(crate) unsafe fn store_candidates(
+        dst: *mut Candidate,
+        hit: __mmask16,
+        d2: __m512,
+        j: __m512i,
+    ) {
+        // SAFETY: register operations and two 64-byte stores into the caller's room.
+        unsafe {
+            // Interleave d² (table a) and j (table b) into pairs: lanes 0..8 and 8..16.
+            let lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
+            let hi =
+                _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
+            let d = _mm512_maskz_compress_ps(hit, d2);
+            let i = _mm512_castsi512_ps(_mm512_maskz_compress_epi32(hit, j));
+            let dst = dst.cast::<f32>();
+            _mm512_storeu_ps(dst, _mm512_permutex2var_ps(d, lo, i));
+            _mm512_storeu_ps(dst.add(16), _mm512_permutex2var_ps(d, hi, i));
+        }
+    }
+
     /// # Safety
     /// As [`within`] without `EITHER`.
     #[target_feature(enable = "avx512f,popcnt")]
@@ -387,9 +413,6 @@ mod avx512 {
         let base = out.len();
         let (vx, vy, vz) = splat3(x);
         let vr2 = _mm512_set1_ps(r2);
-        // Interleave d² (table a) and j (table b) into (d², j) pairs: lanes 0..8 and 8..16.
-        let lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
-        let hi = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
         let mut n = 0;
         let mut j = start;
         while j < end {
@@ -399,11 +422,7 @@ mod avx512 {
             unsafe {
                 let d2 = dist2(f, j, m, vx, vy, vz);
                 let hit = without(_mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(m, d2, vr2), j, skip);
-                let d = _mm512_maskz_compress_ps(hit, d2);
-                let i = _mm512_castsi512_ps(_mm512_maskz_compress_epi32(hit, iota(j)));
-                let dst = out.as_mut_ptr().add(base + n).cast::<f32>();
-                _mm512_storeu_ps(dst, _mm512_permutex2var_ps(d, lo, i));
-                _mm512_storeu_ps(dst.add(16), _mm512_permutex2var_ps(d, hi, i));
+                store_candidates(out.as_mut_ptr().add(base + n), hit, d2, iota(j));
                 n += hit.count_ones() as usize;
             }
             j += 16;

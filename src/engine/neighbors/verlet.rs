@@ -387,9 +387,6 @@ pub(crate) mod kept512 {
         let base = out.len();
         let mut n = 0;
         let vr2 = _mm512_set1_ps(r2);
-        // Interleave d² (table a) and j (table b) into (d², j) pairs: lanes 0..8 and 8..16.
-        let lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
-        let hi = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
         for chunk in kept.chunks(16) {
             let live = first(chunk.len());
             // SAFETY: indices in bounds (the caller's); the two 64-byte stores write slots
@@ -398,11 +395,8 @@ pub(crate) mod kept512 {
             unsafe {
                 let (d2, j) = dist2_16(pos, chunk, chunk.len(), x);
                 let hit = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(live, d2, vr2);
-                let d = _mm512_maskz_compress_ps(hit, d2);
-                let i = _mm512_castsi512_ps(_mm512_maskz_compress_epi32(hit, j));
-                let dst = out.as_mut_ptr().add(base + n).cast::<f32>();
-                _mm512_storeu_ps(dst, _mm512_permutex2var_ps(d, lo, i));
-                _mm512_storeu_ps(dst.add(16), _mm512_permutex2var_ps(d, hi, i));
+                let dst = out.as_mut_ptr().add(base + n);
+                crate::neighbors::filter::avx512::store_candidates(dst, hit, d2, j);
                 n += hit.count_ones() as usize;
             }
         }
