@@ -288,7 +288,10 @@ pub(crate) mod kept512 {
         unsafe {
             let v = _mm512_maskz_loadu_epi32(first(live), idx.as_ptr().cast());
             _mm512_storeu_si512(j.as_mut_ptr().cast(), v);
-            let p = |l: usize| base.add(4 * j[l] as usize);
+            // A full chunk's loads read the indices from the list itself: read out of the
+            // register `v` they would cost an extract per lane.
+            let at = if live == 16 { idx.as_ptr() } else { j.as_ptr() };
+            let p = |l: usize| base.add(4 * *at.add(l) as usize);
             // Register r takes the points r, 4 + r, 8 + r, 12 + r, so that after the 4 × 4
             // transposes lane l holds point l.
             let mut m = [_mm512_setzero_ps(); 4];

@@ -202,11 +202,48 @@ mod x86 {
     /// The same on 256-bit registers, two halves per tile.
     pub(crate) struct Avx2;
 
-    /// Panics unless every index is in bounds (the gathers below do not check them).
+    /// Panics unless every index is in bounds (the gathers below do not check them): one
+    /// vector compare, where a scalar fold would cost a compare and a move per lane.
     #[inline(always)]
-    fn check(idx: &[u32; LANES], len: usize) {
+    unsafe fn check_512(idx: &[u32; LANES], len: usize) {
+        // SAFETY: `idx` is 16 readable `u32`; register operations otherwise.
+        let out = unsafe {
+            let v = _mm512_loadu_si512(idx.as_ptr() as *const _);
+            let lim = _mm512_set1_epi32(len.min(u32::MAX as usize) as u32 as i32);
+            _mm512_cmpge_epu32_mask(v, lim)
+        };
+        if out != 0 || len > u32::MAX as usize {
+            out_of_bounds(idx, len);
+        }
+    }
+
+    /// [`check_512`] on 256-bit registers: every lane is at most `len − 1`.
+    #[inline(always)]
+    unsafe fn check_256(idx: &[u32; LANES], len: usize) {
+        if len == 0 || len > u32::MAX as usize {
+            out_of_bounds(idx, len);
+        }
+        // SAFETY: as in `check_512`.
+        let all = unsafe {
+            let lim = _mm256_set1_epi32((len - 1) as u32 as i32);
+            let mut all = -1;
+            for h in 0..2 {
+                let v = _mm256_loadu_si256(idx.as_ptr().add(8 * h) as *const _);
+                let ok = _mm256_cmpeq_epi32(_mm256_max_epu32(v, lim), lim);
+                all &= _mm256_movemask_epi8(ok);
+            }
+            all
+        };
+        if all != -1 {
+            out_of_bounds(idx, len);
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn out_of_bounds(idx: &[u32; LANES], len: usize) -> ! {
         let max = idx.iter().fold(0, |m, &j| m.max(j));
-        assert!((max as usize) < len, "pair index {max} out of {len}");
+        panic!("pair index {max} out of {len}");
     }
 
     /// The 4 × 4 transpose inside each 128-bit block of `m` (four registers of four
@@ -235,7 +272,8 @@ mod x86 {
     /// after [`transpose_512`] lane `l` holds partner `l`.
     #[inline(always)]
     unsafe fn gather4_512(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
-        check(idx, a.len());
+        // SAFETY: as the caller's.
+        unsafe { check_512(idx, a.len()) };
         let mut out = [[0.0_f32; LANES]; 4];
         // SAFETY: every index is below `a.len()` (checked above), so every load reads inside
         // `a`; the stores go to arrays of 16 lanes.
@@ -259,7 +297,8 @@ mod x86 {
 
     #[inline(always)]
     unsafe fn gather1_512(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
-        check(idx, a.len());
+        // SAFETY: as the caller's.
+        unsafe { check_512(idx, a.len()) };
         let mut out = [0.0_f32; LANES];
         // SAFETY: as in `gather4_512`.
         unsafe {
@@ -292,7 +331,8 @@ mod x86 {
     /// [`gather4_512`] in two halves of eight partners.
     #[inline(always)]
     unsafe fn gather4_256(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
-        check(idx, a.len());
+        // SAFETY: as the caller's.
+        unsafe { check_256(idx, a.len()) };
         let mut out = [[0.0_f32; LANES]; 4];
         // SAFETY: as in `gather4_512`.
         unsafe {
@@ -314,7 +354,8 @@ mod x86 {
 
     #[inline(always)]
     unsafe fn gather1_256(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
-        check(idx, a.len());
+        // SAFETY: as the caller's.
+        unsafe { check_256(idx, a.len()) };
         let mut out = [0.0_f32; LANES];
         // SAFETY: as in `gather4_512`.
         unsafe {
@@ -585,15 +626,21 @@ impl Tile {
     ) -> Tile {
         let n = js.len();
         let idx = G::load_u32(js, i as u32);
+        // A full tile's gathers read the indices from the list itself: read out of the
+        // register `idx` they would cost an extract per lane.
+        let at: &[u32; LANES] = match js.try_into() {
+            Ok(full) => full,
+            Err(_) => &idx,
+        };
         let g = if cached {
             G::load_f32(gs)
         } else {
             [0.0; LANES]
         };
-        let [x, y, z, w] = G::gather4(A::as_lanes(a), &idx);
-        let [u, v, s, q] = G::gather4(B::as_lanes(b), &idx);
+        let [x, y, z, w] = G::gather4(A::as_lanes(a), at);
+        let [u, v, s, q] = G::gather4(B::as_lanes(b), at);
         let c = if cut {
-            G::gather1(cutoff, &idx)
+            G::gather1(cutoff, at)
         } else {
             [0.0; LANES]
         };
@@ -940,6 +987,46 @@ mod tests {
             #[target_feature(enable = "avx2,fma")]
             fn avx2() {
                 same_as_plain::<x86::Avx2>();
+            }
+            if PairLoops::Avx512.supported() {
+                // SAFETY: the CPU has the features (checked).
+                unsafe { avx512() };
+            }
+            if PairLoops::Avx2.supported() {
+                // SAFETY: as above.
+                unsafe { avx2() };
+            }
+        }
+    }
+
+    /// Every instruction set's gathers refuse an index past the field, in any lane, and
+    /// accept the last one.
+    fn refuses_out_of_bounds<G: Gather>() {
+        let a = vec![[1.0_f32; 4]; 40];
+        let flat = vec![1.0_f32; 40];
+        for lane in 0..LANES {
+            for (bad, refused) in [(39, false), (40, true), (u32::MAX, true)] {
+                let mut idx = [3_u32; LANES];
+                idx[lane] = bad;
+                let g4 = std::panic::catch_unwind(|| G::gather4(&a, &idx)).is_err();
+                let g1 = std::panic::catch_unwind(|| G::gather1(&flat, &idx)).is_err();
+                assert_eq!((g4, g1), (refused, refused), "lane {lane}, index {bad}");
+            }
+        }
+    }
+
+    #[test]
+    fn gathers_refuse_indices_out_of_bounds() {
+        refuses_out_of_bounds::<Plain>();
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+            fn avx512() {
+                refuses_out_of_bounds::<x86::Avx512>();
+            }
+            #[target_feature(enable = "avx2,fma")]
+            fn avx2() {
+                refuses_out_of_bounds::<x86::Avx2>();
             }
             if PairLoops::Avx512.supported() {
                 // SAFETY: the CPU has the features (checked).
