@@ -7,7 +7,8 @@
 //! slots are put back into increasing source order afterwards.
 //!
 //! And [`with_warm_workers`], which keeps a pool's workers from falling asleep between the
-//! parallel loops of one solver step.
+//! parallel loops of one solver step, and [`Slack`], the bounded growth of the buffers
+//! that threads fill and keep from step to step.
 
 use rayon::prelude::*;
 use std::marker::PhantomData;
@@ -415,5 +416,90 @@ mod tests {
             scatter_stable(&bucket, &rank, &start, &mut out, &mut key, false);
             assert_eq!(out, want, "n = {n}, reversed ranks");
         }
+    }
+}
+
+/// How much room a buffer kept from step to step holds beyond its contents. `Vec`'s own
+/// growth doubles the capacity, so a list that grew by one entry past its capacity would
+/// hold twice its entries until the run ends; a kept buffer instead starts each fill with
+/// room for its last contents plus a `1/div` part and `extra` entries, and is trimmed back
+/// when a fill left it with more than half as much again.
+#[derive(Clone, Copy, Debug)]
+pub struct Slack {
+    /// The room's part beyond the contents, `1/div` of them.
+    pub div: usize,
+    /// Entries of room beyond that (a fill that reserves a row's worth before filtering it
+    /// needs that much at the end).
+    pub extra: usize,
+}
+
+impl Slack {
+    /// The capacity a buffer of `len` entries is given.
+    #[inline]
+    pub fn room(self, len: usize) -> usize {
+        len + len / self.div + self.extra
+    }
+
+    /// Empty `v` for a new fill, with room for the `last` entries it held before.
+    #[inline]
+    pub fn refill<T>(self, v: &mut Vec<T>, last: usize) {
+        v.clear();
+        v.reserve_exact(self.room(last));
+    }
+
+    /// After a fill: give back what is well beyond [`Slack::room`].
+    #[inline]
+    pub fn trim<T>(self, v: &mut Vec<T>) {
+        let room = self.room(v.len());
+        if v.capacity() > room + room / 2 {
+            v.shrink_to(room);
+        }
+    }
+
+    /// `v.resize(len, fill)`, growing to [`Slack::room`] instead of doubling.
+    #[inline]
+    pub fn resize<T: Clone>(self, v: &mut Vec<T>, len: usize, fill: T) {
+        if len > v.capacity() {
+            v.reserve_exact(self.room(len) - v.len());
+        }
+        v.resize(len, fill);
+        self.trim(v);
+    }
+}
+
+#[cfg(test)]
+mod slack_tests {
+    use super::Slack;
+
+    #[test]
+    fn kept_buffers_hold_a_bounded_room_beyond_their_contents() {
+        let s = Slack { div: 8, extra: 16 };
+        let mut v: Vec<u32> = Vec::new();
+        // Growth one entry past the capacity, as a list that changes a little every build.
+        for len in (1000..3000).step_by(7) {
+            s.resize(&mut v, len, 0);
+            assert_eq!(v.len(), len);
+            assert!(
+                v.capacity() <= s.room(len) + s.room(len) / 2,
+                "{len}: {}",
+                v.capacity()
+            );
+        }
+        // A fill that grew by `Vec`'s doubling is trimmed back to the room.
+        let mut w: Vec<u32> = Vec::new();
+        s.refill(&mut w, 100);
+        for k in 0..1100 {
+            w.push(k); // one at a time, as a fill pushes
+        }
+        assert!(w.capacity() > s.room(1100) + s.room(1100) / 2);
+        s.trim(&mut w);
+        assert!((s.room(1100)..=s.room(1100) + s.room(1100) / 2).contains(&w.capacity()));
+        // The next fill starts with room for the last contents.
+        let last = w.len();
+        s.refill(&mut w, last);
+        assert!(w.is_empty() && w.capacity() >= s.room(1100));
+        // Shrinking contents give the room back too.
+        s.resize(&mut v, 10, 0);
+        assert!(v.capacity() <= s.room(10) + s.room(10) / 2);
     }
 }

@@ -9,6 +9,10 @@ use rayon::prelude::*;
 /// Rows handled by one parallel task; fixed so that results are deterministic.
 pub(crate) const CHUNK_ROWS: usize = 256;
 
+/// The room of a chunk's buffer: an eighth, as lists change from build to build, and a row's
+/// candidates, which the fills reserve before filtering them.
+const CHUNK_SLACK: crate::par::Slack = crate::par::Slack { div: 8, extra: 64 };
+
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct ChunkBuf {
     indices: Vec<u32>,
@@ -139,16 +143,19 @@ fn fill_chunks(
         }
     }
     let run = |c: usize, ba: &mut ChunkBuf, bb: &mut ChunkBuf| {
-        ba.indices.clear();
-        ba.counts.clear();
-        bb.indices.clear();
-        bb.counts.clear();
+        for buf in [&mut *ba, &mut *bb] {
+            let last = buf.indices.len();
+            CHUNK_SLACK.refill(&mut buf.indices, last);
+            buf.counts.clear();
+        }
         for row in c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(rows) {
             let (na, nb) = (ba.indices.len(), bb.indices.len());
             fill(row, &mut ba.indices, &mut bb.indices);
             ba.counts.push((ba.indices.len() - na) as u32);
             bb.counts.push((bb.indices.len() - nb) as u32);
         }
+        CHUNK_SLACK.trim(&mut ba.indices);
+        CHUNK_SLACK.trim(&mut bb.indices);
     };
     match b.as_deref_mut() {
         Some(b) => a.chunks[..n_chunks]

@@ -169,8 +169,11 @@ pub(crate) struct PairCache {
 impl PairCache {
     /// Size the cache for the current lists (buffers are kept).
     pub(crate) fn fit(&mut self, lists: Partners<'_>) {
-        self.fluid.resize(lists.fluid.total(), 0.0);
-        self.walls.resize(lists.walls.total(), 0.0);
+        // A sixteenth: the lists' totals change a little at every build, and a growth
+        // reallocates the whole cache.
+        let slack = crate::par::Slack { div: 16, extra: 0 };
+        slack.resize(&mut self.fluid, lists.fluid.total(), 0.0);
+        slack.resize(&mut self.walls, lists.walls.total(), 0.0);
     }
 
     /// Bytes held.
