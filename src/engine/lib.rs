@@ -11,7 +11,8 @@
 //!
 //! Layers, each importing only those below it (a test of the `sphlab` crate checks this):
 //!
-//! 1. [`par`] (parallel building blocks) and [`param`] (what a parameter declaration is);
+//! 1. [`par`] (parallel building blocks), [`param`] (what a parameter declaration is) and
+//!    `simd` (the vector loads of scattered records that the filters and pair loops share);
 //! 2. [`neighbors`]: the cell grid (`collecting`) and both searches (`neighbors`), no physics;
 //! 3. [`sph`]: kernels, equation of state, the density and force passes, walls, diffusion;
 //! 4. [`solver`]: particle state, set-up and the step with its five timed phases;
@@ -21,6 +22,7 @@
 
 pub mod par;
 pub mod param;
+pub(crate) mod simd;
 
 pub mod neighbors;
 

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 /// The engine's layers, lowest first.
 const ENGINE: &[&[&str]] = &[
-    &["par", "param"],
+    &["par", "param", "simd"],
     &["neighbors"],
     &["sph"],
     &["solver"],

@@ -239,6 +239,7 @@ pub(crate) mod avx512 {
     //! Zen 4; on the Intel Xeon the two forms ran equally fast).
 
     use super::{Candidate, Filter};
+    use crate::simd::x86::first;
     use glam::Vec3A;
     use std::arch::x86_64::*;
 
@@ -251,12 +252,6 @@ pub(crate) mod avx512 {
         } else {
             (1u16 << rem) - 1
         }
-    }
-
-    /// The first `count` lanes (0 to 16).
-    #[inline(always)]
-    fn first(count: usize) -> __mmask16 {
-        ((1u32 << count) - 1) as u16
     }
 
     /// The lane of `skip` in `j..j + 16` cleared.

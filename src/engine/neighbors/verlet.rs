@@ -265,14 +265,9 @@ pub(crate) mod kept512 {
     //! the same `(dx² + dy²) + dz²` without fused multiply-adds as [`super::dist2`], so the
     //! lists are bitwise those of the scalar loops.
     use crate::neighbors::filter::Candidate;
+    use crate::simd::x86::{self as simd, first};
     use glam::Vec3A;
     use std::arch::x86_64::*;
-
-    /// The first `count` lanes (0 to 16).
-    #[inline(always)]
-    fn first(count: usize) -> __mmask16 {
-        ((1u32 << count) - 1) as u16
-    }
 
     /// The squared distances from `x` to the points `idx[..16]` (lanes past `live` are
     /// computed from point 0 and must be masked by the caller), and the indices.
@@ -282,33 +277,17 @@ pub(crate) mod kept512 {
     #[inline(always)]
     unsafe fn dist2_16(pos: &[Vec3A], idx: &[u32], live: usize, x: Vec3A) -> (__m512, __m512i) {
         let mut j = [0u32; 16];
-        let base = pos.as_ptr() as *const f32;
         // SAFETY: the masked load reads `idx[..live]` only (a copy of variable length would
         // call memcpy); every index is in `pos` (missing lanes read point 0).
         unsafe {
             let v = _mm512_maskz_loadu_epi32(first(live), idx.as_ptr().cast());
             _mm512_storeu_si512(j.as_mut_ptr().cast(), v);
-            // A full chunk's loads read the indices from the list itself: read out of the
-            // register `v` they would cost an extract per lane.
-            let at = if live == 16 { idx.as_ptr() } else { j.as_ptr() };
-            let p = |l: usize| base.add(4 * *at.add(l) as usize);
-            // Register r takes the points r, 4 + r, 8 + r, 12 + r, so that after the 4 × 4
-            // transposes lane l holds point l.
-            let mut m = [_mm512_setzero_ps(); 4];
-            for (r, m) in m.iter_mut().enumerate() {
-                let v = _mm512_castps128_ps512(_mm_loadu_ps(p(r)));
-                let v = _mm512_insertf32x4::<1>(v, _mm_loadu_ps(p(4 + r)));
-                let v = _mm512_insertf32x4::<2>(v, _mm_loadu_ps(p(8 + r)));
-                *m = _mm512_insertf32x4::<3>(v, _mm_loadu_ps(p(12 + r)));
-            }
-            let t0 = _mm512_unpacklo_ps(m[0], m[1]);
-            let t1 = _mm512_unpackhi_ps(m[0], m[1]);
-            let t2 = _mm512_unpacklo_ps(m[2], m[3]);
-            let t3 = _mm512_unpackhi_ps(m[2], m[3]);
-            let (pd, ps) = (_mm512_castps_pd, _mm512_castpd_ps);
-            let px = ps(_mm512_unpacklo_pd(pd(t0), pd(t2)));
-            let py = ps(_mm512_unpackhi_pd(pd(t0), pd(t2)));
-            let pz = ps(_mm512_unpacklo_pd(pd(t1), pd(t3)));
+            // A full chunk's loads read the indices from the list itself.
+            let at: &[u32; 16] = match idx.try_into() {
+                Ok(full) => full,
+                Err(_) => &j,
+            };
+            let [px, py, pz, _] = simd::load4x16(pos.as_ptr().cast(), at);
             let dx = _mm512_sub_ps(_mm512_set1_ps(x.x), px);
             let dy = _mm512_sub_ps(_mm512_set1_ps(x.y), py);
             let dz = _mm512_sub_ps(_mm512_set1_ps(x.z), pz);

@@ -194,6 +194,7 @@ mod x86 {
     //! are inlined (not `#[target_feature]` functions, which the compiler would not inline
     //! into a large caller) into `row_avx512` and `row_avx2`, which enable the features.
     use super::{Gather, LANES};
+    use crate::simd::x86 as simd;
     use std::arch::x86_64::*;
 
     /// 512-bit registers: 4-vectors by 128-bit loads and a transpose, single values by
@@ -246,30 +247,8 @@ mod x86 {
         panic!("pair index {max} out of {len}");
     }
 
-    /// The 4 × 4 transpose inside each 128-bit block of `m` (four registers of four
-    /// 4-vectors): lane `4k + r` of output `c` is component `c` of block `k` of input `r`.
-    #[inline(always)]
-    unsafe fn transpose_512(m: [__m512; 4]) -> [__m512; 4] {
-        // SAFETY: register operations only; the caller runs where the CPU has them.
-        unsafe {
-            let t0 = _mm512_unpacklo_ps(m[0], m[1]);
-            let t1 = _mm512_unpackhi_ps(m[0], m[1]);
-            let t2 = _mm512_unpacklo_ps(m[2], m[3]);
-            let t3 = _mm512_unpackhi_ps(m[2], m[3]);
-            let pd = _mm512_castps_pd;
-            let ps = _mm512_castpd_ps;
-            [
-                ps(_mm512_unpacklo_pd(pd(t0), pd(t2))),
-                ps(_mm512_unpackhi_pd(pd(t0), pd(t2))),
-                ps(_mm512_unpacklo_pd(pd(t1), pd(t3))),
-                ps(_mm512_unpackhi_pd(pd(t1), pd(t3))),
-            ]
-        }
-    }
-
-    /// Sixteen 4-vectors by 128-bit loads and a transpose (gather instructions are slower on
-    /// the CPUs measured): register `r` takes the partners `r, 4 + r, 8 + r, 12 + r`, so that
-    /// after [`transpose_512`] lane `l` holds partner `l`.
+    /// Sixteen 4-vectors by 128-bit loads and a transpose ([`crate::simd`]), after the
+    /// bounds check.
     #[inline(always)]
     unsafe fn gather4_512(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
         // SAFETY: as the caller's.
@@ -278,17 +257,7 @@ mod x86 {
         // SAFETY: every index is below `a.len()` (checked above), so every load reads inside
         // `a`; the stores go to arrays of 16 lanes.
         unsafe {
-            let p = |l: usize| a.as_ptr().add(idx[l] as usize) as *const f32;
-            // No closures around the intrinsics: a closure does not inherit the caller's
-            // target features, and the intrinsics would be called out of line.
-            let mut m = [_mm512_setzero_ps(); 4];
-            for (r, m) in m.iter_mut().enumerate() {
-                let v = _mm512_castps128_ps512(_mm_loadu_ps(p(r)));
-                let v = _mm512_insertf32x4::<1>(v, _mm_loadu_ps(p(4 + r)));
-                let v = _mm512_insertf32x4::<2>(v, _mm_loadu_ps(p(8 + r)));
-                *m = _mm512_insertf32x4::<3>(v, _mm_loadu_ps(p(12 + r)));
-            }
-            for (o, v) in out.iter_mut().zip(transpose_512(m)) {
+            for (o, v) in out.iter_mut().zip(simd::load4x16(a.as_ptr(), idx)) {
                 _mm512_storeu_ps(o.as_mut_ptr(), v);
             }
         }
@@ -308,26 +277,6 @@ mod x86 {
         out
     }
 
-    /// [`transpose_512`] on 256-bit registers.
-    #[inline(always)]
-    unsafe fn transpose_256(m: [__m256; 4]) -> [__m256; 4] {
-        // SAFETY: register operations only; the caller runs where the CPU has them.
-        unsafe {
-            let t0 = _mm256_unpacklo_ps(m[0], m[1]);
-            let t1 = _mm256_unpackhi_ps(m[0], m[1]);
-            let t2 = _mm256_unpacklo_ps(m[2], m[3]);
-            let t3 = _mm256_unpackhi_ps(m[2], m[3]);
-            let pd = _mm256_castps_pd;
-            let ps = _mm256_castpd_ps;
-            [
-                ps(_mm256_unpacklo_pd(pd(t0), pd(t2))),
-                ps(_mm256_unpackhi_pd(pd(t0), pd(t2))),
-                ps(_mm256_unpacklo_pd(pd(t1), pd(t3))),
-                ps(_mm256_unpackhi_pd(pd(t1), pd(t3))),
-            ]
-        }
-    }
-
     /// [`gather4_512`] in two halves of eight partners.
     #[inline(always)]
     unsafe fn gather4_256(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
@@ -336,15 +285,9 @@ mod x86 {
         let mut out = [[0.0_f32; LANES]; 4];
         // SAFETY: as in `gather4_512`.
         unsafe {
-            let p = |l: usize| a.as_ptr().add(idx[l] as usize) as *const f32;
             for h in 0..2 {
-                // No closures around the intrinsics (see `gather4_512`).
-                let mut m = [_mm256_setzero_ps(); 4];
-                for (r, m) in m.iter_mut().enumerate() {
-                    let v = _mm256_castps128_ps256(_mm_loadu_ps(p(8 * h + r)));
-                    *m = _mm256_insertf128_ps::<1>(v, _mm_loadu_ps(p(8 * h + 4 + r)));
-                }
-                for (o, v) in out.iter_mut().zip(transpose_256(m)) {
+                let m = simd::load4x8(a.as_ptr(), &idx[8 * h..]);
+                for (o, v) in out.iter_mut().zip(m) {
                     _mm256_storeu_ps(o.as_mut_ptr().add(8 * h), v);
                 }
             }
@@ -974,29 +917,36 @@ mod tests {
         }
     }
 
+    /// Run the check `$f::<G>` for every `Gather` this CPU has, each with its instruction
+    /// set enabled, as the solver runs them.
+    macro_rules! on_every_gather {
+        ($f:ident) => {{
+            $f::<Plain>();
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+                fn avx512() {
+                    $f::<x86::Avx512>();
+                }
+                #[target_feature(enable = "avx2,fma")]
+                fn avx2() {
+                    $f::<x86::Avx2>();
+                }
+                if PairLoops::Avx512.supported() {
+                    // SAFETY: the CPU has the features (checked).
+                    unsafe { avx512() };
+                }
+                if PairLoops::Avx2.supported() {
+                    // SAFETY: as above.
+                    unsafe { avx2() };
+                }
+            }
+        }};
+    }
+
     #[test]
     fn gathers_and_masked_loads_equal_the_lane_by_lane_ones() {
-        same_as_plain::<Plain>();
-        #[cfg(target_arch = "x86_64")]
-        {
-            /// Run the check with the instruction set enabled, as the solver does.
-            #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-            fn avx512() {
-                same_as_plain::<x86::Avx512>();
-            }
-            #[target_feature(enable = "avx2,fma")]
-            fn avx2() {
-                same_as_plain::<x86::Avx2>();
-            }
-            if PairLoops::Avx512.supported() {
-                // SAFETY: the CPU has the features (checked).
-                unsafe { avx512() };
-            }
-            if PairLoops::Avx2.supported() {
-                // SAFETY: as above.
-                unsafe { avx2() };
-            }
-        }
+        on_every_gather!(same_as_plain);
     }
 
     /// Every instruction set's gathers refuse an index past the field, in any lane, and
@@ -1017,26 +967,7 @@ mod tests {
 
     #[test]
     fn gathers_refuse_indices_out_of_bounds() {
-        refuses_out_of_bounds::<Plain>();
-        #[cfg(target_arch = "x86_64")]
-        {
-            #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-            fn avx512() {
-                refuses_out_of_bounds::<x86::Avx512>();
-            }
-            #[target_feature(enable = "avx2,fma")]
-            fn avx2() {
-                refuses_out_of_bounds::<x86::Avx2>();
-            }
-            if PairLoops::Avx512.supported() {
-                // SAFETY: the CPU has the features (checked).
-                unsafe { avx512() };
-            }
-            if PairLoops::Avx2.supported() {
-                // SAFETY: as above.
-                unsafe { avx2() };
-            }
-        }
+        on_every_gather!(refuses_out_of_bounds);
     }
 
     #[test]

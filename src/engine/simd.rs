@@ -1,0 +1,112 @@
+//! Vector loads shared by the neighbour filters and the pair loops: sixteen 16-byte records
+//! (a position with a fourth lane, a packed field) at scattered indices, loaded by 128-bit
+//! loads and transposed in registers so that lane `l` of output `c` is component `c` of
+//! record `l`. Gather instructions are slower on the CPUs measured (see `benches/NOTES.md`).
+//!
+//! Every function is `unsafe` and `#[inline(always)]`: it uses AVX-512F (or AVX2) and must
+//! be inlined into a caller that enables those features and runs only where the CPU has
+//! them (a `#[target_feature]` function would not be inlined into a large caller).
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod x86 {
+    use std::arch::x86_64::*;
+
+    /// The mask of the first `count` lanes (0 to 16).
+    #[inline(always)]
+    pub(crate) fn first(count: usize) -> __mmask16 {
+        debug_assert!(count <= 16);
+        ((1u32 << count) - 1) as u16
+    }
+
+    /// The 4 × 4 transpose inside each 128-bit block of `m` (four registers of four
+    /// records): lane `4k + r` of output `c` is component `c` of block `k` of input `r`.
+    ///
+    /// # Safety
+    /// AVX-512F.
+    #[inline(always)]
+    pub(crate) unsafe fn transpose_512(m: [__m512; 4]) -> [__m512; 4] {
+        // SAFETY: register operations only; the caller runs where the CPU has them.
+        unsafe {
+            let t0 = _mm512_unpacklo_ps(m[0], m[1]);
+            let t1 = _mm512_unpackhi_ps(m[0], m[1]);
+            let t2 = _mm512_unpacklo_ps(m[2], m[3]);
+            let t3 = _mm512_unpackhi_ps(m[2], m[3]);
+            let pd = _mm512_castps_pd;
+            let ps = _mm512_castpd_ps;
+            [
+                ps(_mm512_unpacklo_pd(pd(t0), pd(t2))),
+                ps(_mm512_unpackhi_pd(pd(t0), pd(t2))),
+                ps(_mm512_unpacklo_pd(pd(t1), pd(t3))),
+                ps(_mm512_unpackhi_pd(pd(t1), pd(t3))),
+            ]
+        }
+    }
+
+    /// Records `at[0..16]` of `base`, transposed: output `c` holds component `c` of the
+    /// sixteen records. Register `r` takes the records `r, 4 + r, 8 + r, 12 + r`, so that
+    /// after [`transpose_512`] lane `l` holds record `l`. The indices are read from memory
+    /// one by one: a caller whose indices sit in a list should pass the list itself (read
+    /// out of a vector register they would cost an extract per lane).
+    ///
+    /// # Safety
+    /// AVX-512F; every `at[l]` indexes a record of four readable `f32` at `base`.
+    #[inline(always)]
+    pub(crate) unsafe fn load4x16(base: *const [f32; 4], at: &[u32; 16]) -> [__m512; 4] {
+        // SAFETY: the records are readable (the caller's); register operations otherwise.
+        unsafe {
+            let p = |l: usize| base.add(at[l] as usize) as *const f32;
+            // No closures around the intrinsics: a closure does not inherit the caller's
+            // target features, and the intrinsics would be called out of line.
+            let mut m = [_mm512_setzero_ps(); 4];
+            for (r, m) in m.iter_mut().enumerate() {
+                let v = _mm512_castps128_ps512(_mm_loadu_ps(p(r)));
+                let v = _mm512_insertf32x4::<1>(v, _mm_loadu_ps(p(4 + r)));
+                let v = _mm512_insertf32x4::<2>(v, _mm_loadu_ps(p(8 + r)));
+                *m = _mm512_insertf32x4::<3>(v, _mm_loadu_ps(p(12 + r)));
+            }
+            transpose_512(m)
+        }
+    }
+
+    /// [`transpose_512`] on 256-bit registers.
+    ///
+    /// # Safety
+    /// AVX.
+    #[inline(always)]
+    pub(crate) unsafe fn transpose_256(m: [__m256; 4]) -> [__m256; 4] {
+        // SAFETY: register operations only; the caller runs where the CPU has them.
+        unsafe {
+            let t0 = _mm256_unpacklo_ps(m[0], m[1]);
+            let t1 = _mm256_unpackhi_ps(m[0], m[1]);
+            let t2 = _mm256_unpacklo_ps(m[2], m[3]);
+            let t3 = _mm256_unpackhi_ps(m[2], m[3]);
+            let pd = _mm256_castps_pd;
+            let ps = _mm256_castpd_ps;
+            [
+                ps(_mm256_unpacklo_pd(pd(t0), pd(t2))),
+                ps(_mm256_unpackhi_pd(pd(t0), pd(t2))),
+                ps(_mm256_unpacklo_pd(pd(t1), pd(t3))),
+                ps(_mm256_unpackhi_pd(pd(t1), pd(t3))),
+            ]
+        }
+    }
+
+    /// [`load4x16`] on 256-bit registers: records `at[0..8]`.
+    ///
+    /// # Safety
+    /// AVX; as [`load4x16`] for eight indices.
+    #[inline(always)]
+    pub(crate) unsafe fn load4x8(base: *const [f32; 4], at: &[u32]) -> [__m256; 4] {
+        debug_assert!(at.len() >= 8);
+        // SAFETY: as in `load4x16`.
+        unsafe {
+            let p = |l: usize| base.add(*at.get_unchecked(l) as usize) as *const f32;
+            let mut m = [_mm256_setzero_ps(); 4];
+            for (r, m) in m.iter_mut().enumerate() {
+                let v = _mm256_castps128_ps256(_mm_loadu_ps(p(r)));
+                *m = _mm256_insertf128_ps::<1>(v, _mm_loadu_ps(p(4 + r)));
+            }
+            transpose_256(m)
+        }
+    }
+}
