@@ -68,6 +68,52 @@ pub(crate) mod x86 {
         }
     }
 
+    /// [`load4x16`] of two fields at the same indices: each index is read and scaled once
+    /// for both loads (with two separate calls the compiler keeps sixteen scaled indices
+    /// live, runs out of registers and extracts half of them from a vector again).
+    ///
+    /// # Safety
+    /// As [`load4x16`], for both `a` and `b`.
+    #[inline(always)]
+    pub(crate) unsafe fn load4x16x2(
+        a: *const [f32; 4],
+        b: *const [f32; 4],
+        at: &[u32; 16],
+    ) -> ([__m512; 4], [__m512; 4]) {
+        // SAFETY: as in `load4x16`.
+        unsafe {
+            let mut ma = [_mm512_setzero_ps(); 4];
+            let mut mb = [_mm512_setzero_ps(); 4];
+            for r in 0..4 {
+                let mut va = _mm512_setzero_ps();
+                let mut vb = _mm512_setzero_ps();
+                for k in 0..4 {
+                    let j = at[4 * k + r] as usize;
+                    let xa = _mm_loadu_ps(a.add(j) as *const f32);
+                    let xb = _mm_loadu_ps(b.add(j) as *const f32);
+                    (va, vb) = match k {
+                        0 => (_mm512_castps128_ps512(xa), _mm512_castps128_ps512(xb)),
+                        1 => (
+                            _mm512_insertf32x4::<1>(va, xa),
+                            _mm512_insertf32x4::<1>(vb, xb),
+                        ),
+                        2 => (
+                            _mm512_insertf32x4::<2>(va, xa),
+                            _mm512_insertf32x4::<2>(vb, xb),
+                        ),
+                        _ => (
+                            _mm512_insertf32x4::<3>(va, xa),
+                            _mm512_insertf32x4::<3>(vb, xb),
+                        ),
+                    };
+                }
+                ma[r] = va;
+                mb[r] = vb;
+            }
+            (transpose_512(ma), transpose_512(mb))
+        }
+    }
+
     /// [`transpose_512`] on 256-bit registers.
     ///
     /// # Safety
@@ -88,6 +134,35 @@ pub(crate) mod x86 {
                 ps(_mm256_unpacklo_pd(pd(t1), pd(t3))),
                 ps(_mm256_unpackhi_pd(pd(t1), pd(t3))),
             ]
+        }
+    }
+
+    /// [`load4x16x2`] on 256-bit registers: records `at[0..8]` of two fields.
+    ///
+    /// # Safety
+    /// AVX; as [`load4x16`] for eight indices, for both `a` and `b`.
+    #[inline(always)]
+    pub(crate) unsafe fn load4x8x2(
+        a: *const [f32; 4],
+        b: *const [f32; 4],
+        at: &[u32],
+    ) -> ([__m256; 4], [__m256; 4]) {
+        debug_assert!(at.len() >= 8);
+        // SAFETY: as in `load4x16`.
+        unsafe {
+            let mut ma = [_mm256_setzero_ps(); 4];
+            let mut mb = [_mm256_setzero_ps(); 4];
+            for r in 0..4 {
+                let (j0, j1) = (
+                    *at.get_unchecked(r) as usize,
+                    *at.get_unchecked(4 + r) as usize,
+                );
+                let va = _mm256_castps128_ps256(_mm_loadu_ps(a.add(j0) as *const f32));
+                let vb = _mm256_castps128_ps256(_mm_loadu_ps(b.add(j0) as *const f32));
+                ma[r] = _mm256_insertf128_ps::<1>(va, _mm_loadu_ps(a.add(j1) as *const f32));
+                mb[r] = _mm256_insertf128_ps::<1>(vb, _mm_loadu_ps(b.add(j1) as *const f32));
+            }
+            (transpose_256(ma), transpose_256(mb))
         }
     }
 

@@ -136,6 +136,15 @@ pub(crate) trait Gather {
     /// `out[c][l] = a[idx[l]][c]`: sixteen 4-vectors transposed into four lanes arrays.
     /// Every index must be below `a.len()`.
     fn gather4(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4];
+    /// [`Gather::gather4`] of two fields at the same indices.
+    #[allow(clippy::type_complexity)]
+    fn gather4x2(
+        a: &[[f32; 4]],
+        b: &[[f32; 4]],
+        idx: &[u32; LANES],
+    ) -> ([[f32; LANES]; 4], [[f32; LANES]; 4]) {
+        (Self::gather4(a, idx), Self::gather4(b, idx))
+    }
     /// `out[l] = a[idx[l]]`. Every index must be below `a.len()`.
     fn gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES];
     /// `src` (1 to 16 entries) in the first lanes, `fill` in the rest.
@@ -277,6 +286,28 @@ mod x86 {
         out
     }
 
+    /// [`gather4_512`] of two fields.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    unsafe fn gather4x2_512(
+        a: &[[f32; 4]],
+        b: &[[f32; 4]],
+        idx: &[u32; LANES],
+    ) -> ([[f32; LANES]; 4], [[f32; LANES]; 4]) {
+        // SAFETY: as the caller's.
+        unsafe { check_512(idx, a.len().min(b.len())) };
+        let (mut oa, mut ob) = ([[0.0_f32; LANES]; 4], [[0.0_f32; LANES]; 4]);
+        // SAFETY: as in `gather4_512`, for both fields.
+        unsafe {
+            let (ma, mb) = simd::load4x16x2(a.as_ptr(), b.as_ptr(), idx);
+            for c in 0..4 {
+                _mm512_storeu_ps(oa[c].as_mut_ptr(), ma[c]);
+                _mm512_storeu_ps(ob[c].as_mut_ptr(), mb[c]);
+            }
+        }
+        (oa, ob)
+    }
+
     /// [`gather4_512`] in two halves of eight partners.
     #[inline(always)]
     unsafe fn gather4_256(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
@@ -293,6 +324,30 @@ mod x86 {
             }
         }
         out
+    }
+
+    /// [`gather4x2_512`] in two halves of eight partners.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    unsafe fn gather4x2_256(
+        a: &[[f32; 4]],
+        b: &[[f32; 4]],
+        idx: &[u32; LANES],
+    ) -> ([[f32; LANES]; 4], [[f32; LANES]; 4]) {
+        // SAFETY: as the caller's.
+        unsafe { check_256(idx, a.len().min(b.len())) };
+        let (mut oa, mut ob) = ([[0.0_f32; LANES]; 4], [[0.0_f32; LANES]; 4]);
+        // SAFETY: as in `gather4_512`, for both fields.
+        unsafe {
+            for h in 0..2 {
+                let (ma, mb) = simd::load4x8x2(a.as_ptr(), b.as_ptr(), &idx[8 * h..]);
+                for c in 0..4 {
+                    _mm256_storeu_ps(oa[c].as_mut_ptr().add(8 * h), ma[c]);
+                    _mm256_storeu_ps(ob[c].as_mut_ptr().add(8 * h), mb[c]);
+                }
+            }
+        }
+        (oa, ob)
     }
 
     #[inline(always)]
@@ -424,6 +479,15 @@ mod x86 {
             unsafe { gather4_512(a, idx) }
         }
         #[inline(always)]
+        fn gather4x2(
+            a: &[[f32; 4]],
+            b: &[[f32; 4]],
+            idx: &[u32; LANES],
+        ) -> ([[f32; LANES]; 4], [[f32; LANES]; 4]) {
+            // SAFETY: as above.
+            unsafe { gather4x2_512(a, b, idx) }
+        }
+        #[inline(always)]
         fn gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
             // SAFETY: as above.
             unsafe { gather1_512(a, idx) }
@@ -450,6 +514,15 @@ mod x86 {
         fn gather4(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
             // SAFETY: `Avx2` is only used by `row_avx2`, which runs where the CPU has AVX2.
             unsafe { gather4_256(a, idx) }
+        }
+        #[inline(always)]
+        fn gather4x2(
+            a: &[[f32; 4]],
+            b: &[[f32; 4]],
+            idx: &[u32; LANES],
+        ) -> ([[f32; LANES]; 4], [[f32; LANES]; 4]) {
+            // SAFETY: as above.
+            unsafe { gather4x2_256(a, b, idx) }
         }
         #[inline(always)]
         fn gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
@@ -580,8 +653,7 @@ impl Tile {
         } else {
             [0.0; LANES]
         };
-        let [x, y, z, w] = G::gather4(A::as_lanes(a), at);
-        let [u, v, s, q] = G::gather4(B::as_lanes(b), at);
+        let ([x, y, z, w], [u, v, s, q]) = G::gather4x2(A::as_lanes(a), B::as_lanes(b), at);
         let c = if cut {
             G::gather1(cutoff, at)
         } else {
@@ -900,6 +972,9 @@ mod tests {
             assert_eq!(&idx[..n], js);
             assert!(idx[n..].iter().all(|&j| j == 7));
             assert_eq!(G::gather4(&a, &idx), Plain::gather4(&a, &idx), "n = {n}");
+            let b: Vec<[f32; 4]> = a.iter().map(|p| p.map(|c| -c)).collect();
+            let two = (Plain::gather4(&a, &idx), Plain::gather4(&b, &idx));
+            assert_eq!(G::gather4x2(&a, &b, &idx), two, "n = {n}");
             assert_eq!(
                 G::gather1(&flat, &idx),
                 Plain::gather1(&flat, &idx),
@@ -959,6 +1034,8 @@ mod tests {
                 let mut idx = [3_u32; LANES];
                 idx[lane] = bad;
                 let g4 = std::panic::catch_unwind(|| G::gather4(&a, &idx)).is_err();
+                let g42 = std::panic::catch_unwind(|| G::gather4x2(&a, &a, &idx)).is_err();
+                assert_eq!(g42, refused, "lane {lane}, index {bad}");
                 let g1 = std::panic::catch_unwind(|| G::gather1(&flat, &idx)).is_err();
                 assert_eq!((g4, g1), (refused, refused), "lane {lane}, index {bad}");
             }
