@@ -423,7 +423,7 @@ mod tests {
 /// growth doubles the capacity, so a list that grew by one entry past its capacity would
 /// hold twice its entries until the run ends; a kept buffer instead starts each fill with
 /// room for its last contents plus a `1/div` part and `extra` entries, and is trimmed back
-/// when a fill left it with more than half as much again.
+/// to that room when a fill outgrew it.
 #[derive(Clone, Copy, Debug)]
 pub struct Slack {
     /// The room's part beyond the contents, `1/div` of them.
@@ -440,18 +440,23 @@ impl Slack {
         len + len / self.div + self.extra
     }
 
-    /// Empty `v` for a new fill, with room for the `last` entries it held before.
+    /// Empty `v` for a new fill, with room for the `last` entries it held before (none
+    /// reserved after an empty fill: a scratch buffer that is never filled never allocates).
     #[inline]
     pub fn refill<T>(self, v: &mut Vec<T>, last: usize) {
         v.clear();
-        v.reserve_exact(self.room(last));
+        if last > 0 {
+            v.reserve_exact(self.room(last));
+        }
     }
 
-    /// After a fill: give back what is well beyond [`Slack::room`].
+    /// After a fill: give back what is beyond [`Slack::room`] (a fill that outgrew the room
+    /// doubled the buffer; the next fill starts with the room again, so this reallocates only
+    /// after such growth).
     #[inline]
     pub fn trim<T>(self, v: &mut Vec<T>) {
         let room = self.room(v.len());
-        if v.capacity() > room + room / 2 {
+        if v.capacity() > room {
             v.shrink_to(room);
         }
     }
@@ -479,11 +484,7 @@ mod slack_tests {
         for len in (1000..3000).step_by(7) {
             s.resize(&mut v, len, 0);
             assert_eq!(v.len(), len);
-            assert!(
-                v.capacity() <= s.room(len) + s.room(len) / 2,
-                "{len}: {}",
-                v.capacity()
-            );
+            assert!(v.capacity() <= s.room(len), "{len}: {}", v.capacity());
         }
         // A fill that grew by `Vec`'s doubling is trimmed back to the room.
         let mut w: Vec<u32> = Vec::new();
@@ -491,15 +492,19 @@ mod slack_tests {
         for k in 0..1100 {
             w.push(k); // one at a time, as a fill pushes
         }
-        assert!(w.capacity() > s.room(1100) + s.room(1100) / 2);
+        assert!(w.capacity() > s.room(1100));
         s.trim(&mut w);
-        assert!((s.room(1100)..=s.room(1100) + s.room(1100) / 2).contains(&w.capacity()));
+        assert_eq!(w.capacity(), s.room(1100));
+        // A buffer that was never filled does not allocate.
+        let mut never: Vec<u32> = Vec::new();
+        s.refill(&mut never, 0);
+        assert_eq!(never.capacity(), 0);
         // The next fill starts with room for the last contents.
         let last = w.len();
         s.refill(&mut w, last);
-        assert!(w.is_empty() && w.capacity() >= s.room(1100));
+        assert!(w.is_empty() && w.capacity() == s.room(1100));
         // Shrinking contents give the room back too.
         s.resize(&mut v, 10, 0);
-        assert!(v.capacity() <= s.room(10) + s.room(10) / 2);
+        assert!(v.capacity() <= s.room(10));
     }
 }
