@@ -423,7 +423,7 @@ mod tests {
 /// growth doubles the capacity, so a list that grew by one entry past its capacity would
 /// hold twice its entries until the run ends; a kept buffer instead starts each fill with
 /// room for its last contents plus a `1/div` part and `extra` entries, and is trimmed back
-/// to that room when a fill outgrew it.
+/// to that room when a fill left it with more than the room's own room.
 #[derive(Clone, Copy, Debug)]
 pub struct Slack {
     /// The room's part beyond the contents, `1/div` of them.
@@ -450,13 +450,14 @@ impl Slack {
         }
     }
 
-    /// After a fill: give back what is beyond [`Slack::room`] (a fill that outgrew the room
-    /// doubled the buffer; the next fill starts with the room again, so this reallocates only
-    /// after such growth).
+    /// After a fill: back to [`Slack::room`] when the buffer holds more than the room's own
+    /// room, as after a fill that outgrew the room and doubled it. Contents that shrank a
+    /// little keep their buffer: the buffers are refilled at every step, and trimming each
+    /// small change would reallocate and copy them at every step.
     #[inline]
     pub fn trim<T>(self, v: &mut Vec<T>) {
         let room = self.room(v.len());
-        if v.capacity() > room {
+        if v.capacity() > self.room(room) {
             v.shrink_to(room);
         }
     }
@@ -484,9 +485,14 @@ mod slack_tests {
         for len in (1000..3000).step_by(7) {
             s.resize(&mut v, len, 0);
             assert_eq!(v.len(), len);
-            assert!(v.capacity() <= s.room(len), "{len}: {}", v.capacity());
+            assert!(
+                v.capacity() <= s.room(s.room(len)),
+                "{len}: {}",
+                v.capacity()
+            );
         }
-        // A fill that grew by `Vec`'s doubling is trimmed back to the room.
+        // A fill that grew by `Vec`'s doubling is trimmed back to the room; one that shrank
+        // a little keeps its buffer.
         let mut w: Vec<u32> = Vec::new();
         s.refill(&mut w, 100);
         for k in 0..1100 {
@@ -503,8 +509,11 @@ mod slack_tests {
         let last = w.len();
         s.refill(&mut w, last);
         assert!(w.is_empty() && w.capacity() == s.room(1100));
+        w.extend(0..1050);
+        s.trim(&mut w);
+        assert_eq!(w.capacity(), s.room(1100));
         // Shrinking contents give the room back too.
         s.resize(&mut v, 10, 0);
-        assert!(v.capacity() <= s.room(10));
+        assert!(v.capacity() <= s.room(s.room(10)));
     }
 }
