@@ -25,7 +25,7 @@ use std::time::Instant;
 
 const MAGIC: &[u8; 8] = b"SPHLABCK";
 /// Bumped whenever a saved type changes shape.
-const FORMAT: u32 = 2;
+const FORMAT: u32 = 3;
 
 /// Everything a run needs to continue.
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -243,8 +243,8 @@ pub(crate) fn select_nearest(
 }
 
 /// Lists kept across steps ([`super::verlet`]): select each dynamic row's N−1 nearest from
-/// its kept candidates (`kept_fluid`, and `kept_walls` when walls count) and set its cut-off
-/// radius, as [`select_nearest`] does from the cells. Returns the report and the largest
+/// its kept candidates (the stored rows of `kept_fluid`, and of `kept_walls` when walls
+/// count) and set its cut-off radius, as [`select_nearest`] does from the cells. Returns the report and the largest
 /// `rcut_i − reach_i` over the rows (infinite for a row with fewer than N−1 candidates):
 /// the caller compares it with the displacements since the candidates were found, which
 /// decides whether the selection is provably the true N nearest. `prefilter` is `s − 2δ`
@@ -312,15 +312,15 @@ pub(crate) fn reselect(
                         // SAFETY: the first `n ≤ row.len()` spare slots were written above.
                         unsafe { cand.set_len(len) };
                     };
-                    gather(kept_fluid.row(i), cand, pre2);
+                    gather(kept_fluid.stored_row(i), cand, pre2);
                     if q.walls_count {
-                        gather(kept_walls.row(i), cand, pre2);
+                        gather(kept_walls.stored_row(i), cand, pre2);
                     }
                     if cand.len() < m {
                         cand.clear();
-                        gather(kept_fluid.row(i), cand, f32::INFINITY);
+                        gather(kept_fluid.stored_row(i), cand, f32::INFINITY);
                         if q.walls_count {
-                            gather(kept_walls.row(i), cand, f32::INFINITY);
+                            gather(kept_walls.stored_row(i), cand, f32::INFINITY);
                         }
                     }
                     let at = if keep { k * sa } else { 0 };

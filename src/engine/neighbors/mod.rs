@@ -235,8 +235,10 @@ pub struct NeighborSearch {
     /// The cell grid ("collecting").
     pub grid: CellGrid,
     /// Dynamic (fluid) interaction partners of each dynamic point (symmetric pair set).
+    /// With lists kept across steps, each row is the first part of its stored row, whose
+    /// other entries are the row's other kept candidates: one array holds both.
     pub interactions: NeighborLists,
-    /// Static (wall) partners of each dynamic point.
+    /// Static (wall) partners of each dynamic point (kept like `interactions`).
     pub walls: NeighborLists,
     /// The static points that have at least one dynamic partner (absolute indices).
     pub wall_rows: Vec<u32>,
@@ -329,11 +331,11 @@ impl NeighborSearch {
                 self.report = KnnReport::default();
                 let q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
                 if skin > 0.0 {
-                    let v = &mut self.verlet;
+                    // The candidates within rcut + s are stored; the partners come first.
                     let rings = rings_for(rcut + skin, self.grid.cell_edge());
-                    rcut::fixed_radius(&q, rcut + skin, rings, &mut v.fluid, &mut v.walls);
-                    let kept = (&v.fluid, &v.walls);
-                    verlet::keep_within(&q, rcut, kept, &mut self.interactions, &mut self.walls);
+                    let (fluid, walls) = (&mut self.interactions, &mut self.walls);
+                    rcut::fixed_radius(&q, rcut + skin, rings, fluid, walls);
+                    verlet::keep_within(&q, rcut, fluid, walls);
                 } else {
                     let rings = self.rcut_rings();
                     rcut::fixed_radius(&q, rcut, rings, &mut self.interactions, &mut self.walls);
@@ -370,16 +372,9 @@ impl NeighborSearch {
                     let far = walls_reach(reach, layout, static_cut + skin);
                     let far = image_reach(&self.images, reach, layout, far);
                     let rings = rings_for(far, self.grid.cell_edge());
-                    knn::union_lists(
-                        &q,
-                        reach,
-                        rings,
-                        &mut self.knn_scratch,
-                        &mut v.fluid,
-                        &mut v.walls,
-                    );
-                    let kept = (&v.fluid, &v.walls);
-                    verlet::keep_union(&q, cutoff, kept, &mut self.interactions, &mut self.walls);
+                    let (fluid, walls) = (&mut self.interactions, &mut self.walls);
+                    knn::union_lists(&q, reach, rings, &mut self.knn_scratch, fluid, walls);
+                    verlet::keep_union(&q, cutoff, fluid, walls);
                 } else {
                     let rings = self.union_rings(static_cut);
                     knn::union_lists(
@@ -415,14 +410,8 @@ impl NeighborSearch {
                 let rings = rings_for(far, self.grid.cell_edge());
                 let mut q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
                 q.static_cutoffs_vary = !self.images.is_empty();
-                knn::union_lists(
-                    &q,
-                    reach,
-                    rings,
-                    &mut self.knn_scratch,
-                    &mut v.fluid,
-                    &mut v.walls,
-                );
+                let (fluid, walls) = (&mut self.interactions, &mut self.walls);
+                knn::union_lists(&q, reach, rings, &mut self.knn_scratch, fluid, walls);
             }
         }
         self.verlet.builds += 1;
@@ -442,19 +431,23 @@ impl NeighborSearch {
     /// a build the candidates reach a skin farther, and lists are kept only while no point
     /// has moved half the skin. The caller solves for the radii within the bounds and then
     /// calls [`Self::keep_smooth`].
+    /// The candidates are the partner lists' stored rows ([`NeighborLists::stored_row`]).
     pub fn smooth_candidates(&self) -> (&NeighborLists, &NeighborLists, &[f32], f32) {
         let v = &self.verlet;
-        (&v.fluid, &v.walls, &v.reach, self.skin_length())
+        (
+            &self.interactions,
+            &self.walls,
+            &v.reach,
+            self.skin_length(),
+        )
     }
 
     /// knn_smooth: the interaction lists `r_ij < max(R_i, R_j)` from the candidates, for the
     /// support radii in `cutoff`; `capped` rows (whose radius is its bound) are reported in
     /// [`KnnReport::fewer_than_n`].
     pub fn keep_smooth(&mut self, pos: &[Vec3A], layout: Layout, cutoff: &[f32], capped: usize) {
-        let v = &self.verlet;
         let q = Search::new(&self.grid, &self.filter, pos, layout, self.skip_far_cells);
-        let kept = (&v.fluid, &v.walls);
-        verlet::keep_union(&q, cutoff, kept, &mut self.interactions, &mut self.walls);
+        verlet::keep_union(&q, cutoff, &mut self.interactions, &mut self.walls);
         let n_dyn = layout.n_dynamic;
         let max = cutoff[..n_dyn]
             .par_iter()
@@ -503,16 +496,15 @@ impl NeighborSearch {
             }
             Method::Rcut => {
                 let rcut = self.settings.rcut;
-                let kept = (&v.fluid, &v.walls);
-                verlet::keep_within(&q, rcut, kept, &mut self.interactions, &mut self.walls);
+                verlet::keep_within(&q, rcut, &mut self.interactions, &mut self.walls);
             }
             Method::Knn => {
                 let mut qs = q;
                 qs.walls_count = self.settings.walls_count;
                 let (report, excess) = knn::reselect(
                     &qs,
-                    &v.fluid,
-                    &v.walls,
+                    &self.interactions,
+                    &self.walls,
                     self.settings.neighbors,
                     &v.reach,
                     // A little less than s − 2δ, so that rounding cannot drop a neighbour.
@@ -543,8 +535,7 @@ impl NeighborSearch {
                     }
                 }
                 self.report = report;
-                let kept = (&v.fluid, &v.walls);
-                verlet::keep_union(&q, cutoff, kept, &mut self.interactions, &mut self.walls);
+                verlet::keep_union(&q, cutoff, &mut self.interactions, &mut self.walls);
             }
         }
         self.verlet.reuses += 1;

@@ -48,18 +48,18 @@ impl Key {
     }
 }
 
-/// The kept candidate lists and what decides whether a step may use them.
+/// What decides whether a step may keep the lists of the last build. The kept candidates
+/// themselves are the stored rows of the search's partner lists: each step reorders a row so
+/// that its partners come first ([`super::lists::partition_pair`]), so every entry is held
+/// once.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Verlet {
-    /// Dynamic candidates of each dynamic point (within the search radius plus the skin).
-    pub(crate) fluid: NeighborLists,
-    /// Static candidates of each dynamic point.
-    pub(crate) walls: NeighborLists,
     /// knn: each point's candidate radius `reach_i` (indexed like the positions; the static
     /// part is the walls' cut-off plus the skin).
     pub(crate) reach: Vec<f32>,
-    /// Positions of the dynamic points at the build.
-    anchor: Vec<Vec3A>,
+    /// Positions of the dynamic points at the build (12 bytes each, not 16: read once a
+    /// step).
+    anchor: Vec<glam::Vec3>,
     key: Option<Key>,
     /// Largest displacement of a dynamic point since the last build (m), as last checked.
     pub(crate) moved: f32,
@@ -75,10 +75,7 @@ pub struct Verlet {
 impl Verlet {
     /// Bytes held (capacity), for memory reports.
     pub fn bytes(&self) -> usize {
-        self.fluid.bytes()
-            + self.walls.bytes()
-            + 4 * self.reach.capacity()
-            + 16 * self.anchor.capacity()
+        4 * self.reach.capacity() + 12 * self.anchor.capacity()
     }
 
     /// Forget the kept lists: the next step searches afresh.
@@ -95,7 +92,8 @@ impl Verlet {
         pos: &[Vec3A],
     ) {
         self.anchor.clear();
-        self.anchor.extend_from_slice(&pos[..layout.n_dynamic]);
+        self.anchor
+            .extend(pos[..layout.n_dynamic].iter().map(|&x| glam::Vec3::from(x)));
         self.key = Some(Key::new(settings, layout, static_epoch));
         self.moved = 0.0;
     }
@@ -122,7 +120,7 @@ impl Verlet {
             .zip(self.anchor.par_iter())
             .with_min_len(4096)
             .map(|(&x, &a)| {
-                let d = (x - a).length();
+                let d = (x - Vec3A::from(a)).length();
                 if grid.coords(x).is_some() && d.is_finite() {
                     d
                 } else {
@@ -154,107 +152,108 @@ pub(crate) fn dist2(x: Vec3A, p: Vec3A) -> f32 {
     (d.x * d.x + d.y * d.y) + d.z * d.z
 }
 
-/// Append the entries `j` of `kept` with `|x − p_j|² < r2` to `out`, in their order.
+/// Reorder the stored row `row` in place so that the entries `j` with `|x − p_j|² < r2`
+/// (`r = r2`, the rcut test) or, with `EITHER`, `< max(r, cutoff[j])²` (the knn union test)
+/// come first, each part in its order; returns their number. `spill` is scratch.
 #[inline]
-fn keep_nearer(pos: &[Vec3A], kept: &[u32], x: Vec3A, r2: f32, out: &mut Vec<u32>) {
-    // Branch-free: whether a skin entry is inside rcut is unpredictable.
-    out.reserve(kept.len());
-    let spare = &mut out.spare_capacity_mut()[..kept.len()];
-    let mut n = 0;
-    for &j in kept {
-        spare[n].write(j);
-        n += (dist2(x, pos[j as usize]) < r2) as usize;
-    }
-    let len = out.len() + n;
-    // SAFETY: the first `n ≤ kept.len()` spare slots were written above.
-    unsafe { out.set_len(len) };
-}
-
-/// Append the entries `j` of `kept` with `|x − p_j|² < max(ci, cutoff[j])²` to `out`, in
-/// their order.
-#[inline]
-fn keep_nearer_either(
+fn partition_nearer<const EITHER: bool>(
     pos: &[Vec3A],
     cutoff: &[f32],
-    kept: &[u32],
+    row: &mut [u32],
     x: Vec3A,
-    ci: f32,
-    out: &mut Vec<u32>,
-) {
-    out.reserve(kept.len());
-    let spare = &mut out.spare_capacity_mut()[..kept.len()];
-    let mut n = 0;
-    for &j in kept {
-        let j = j as usize;
-        let m = ci.max(cutoff[j]);
-        spare[n].write(j as u32);
-        n += (dist2(x, pos[j]) < m * m) as usize;
+    r: f32,
+    spill: &mut Vec<u32>,
+) -> usize {
+    // Branch-free: whether a skin entry is inside the cut-off is unpredictable. Each entry
+    // is written at slot `n ≤` its own, which has been read, and to the spill.
+    spill.clear();
+    spill.reserve(row.len());
+    let out = &mut spill.spare_capacity_mut()[..row.len()];
+    let (mut n, mut m) = (0, 0);
+    for k in 0..row.len() {
+        let j = row[k];
+        let lim = if EITHER {
+            let c = r.max(cutoff[j as usize]);
+            c * c
+        } else {
+            r
+        };
+        let hit = dist2(x, pos[j as usize]) < lim;
+        row[n] = j;
+        out[m].write(j);
+        n += hit as usize;
+        m += !hit as usize;
     }
-    let len = out.len() + n;
-    // SAFETY: as in `keep_nearer`.
-    unsafe { out.set_len(len) };
+    // SAFETY: the first `m ≤ row.len()` spare slots were written above.
+    unsafe { spill.set_len(m) };
+    row[n..].copy_from_slice(spill);
+    n
 }
 
-/// rcut on kept lists: the candidates of each dynamic point closer than `rcut`, in their
-/// kept order.
+/// rcut on kept lists: each dynamic point's stored candidates reordered so that those closer
+/// than `rcut` come first and are its partners ([`super::lists::partition_pair`]).
 pub(crate) fn keep_within(
     q: &Search<'_>,
     rcut: f32,
-    kept: (&NeighborLists, &NeighborLists),
     fluid: &mut NeighborLists,
     walls: &mut NeighborLists,
 ) {
     let pos = q.pos;
     let r2 = rcut * rcut;
-    let (kf, kw) = kept;
     #[cfg(target_arch = "x86_64")]
     if q.filter.simd() == super::filter::Simd::Avx512 {
-        super::lists::build_pair(fluid, walls, q.layout.n_dynamic, |i, out, out_w| {
+        super::lists::partition_pair(fluid, walls, q.layout.n_dynamic, |i, kf, kw, spill| {
             let x = pos[i];
             // SAFETY: `Simd::Avx512` is set only on CPUs with AVX-512F and POPCNT; kept
             // entries index `pos`.
             unsafe {
-                kept512::keep::<false>(pos, &[], kf.row(i), x, r2, out);
-                kept512::keep::<false>(pos, &[], kw.row(i), x, r2, out_w);
+                (
+                    kept512::partition::<false>(pos, &[], kf, x, r2, spill),
+                    kept512::partition::<false>(pos, &[], kw, x, r2, spill),
+                )
             }
         });
         return;
     }
-    super::lists::build_pair(fluid, walls, q.layout.n_dynamic, |i, out, out_w| {
+    super::lists::partition_pair(fluid, walls, q.layout.n_dynamic, |i, kf, kw, spill| {
         let x = pos[i];
-        keep_nearer(pos, kf.row(i), x, r2, out);
-        keep_nearer(pos, kw.row(i), x, r2, out_w);
+        (
+            partition_nearer::<false>(pos, &[], kf, x, r2, spill),
+            partition_nearer::<false>(pos, &[], kw, x, r2, spill),
+        )
     });
 }
 
-/// knn on kept lists: the candidates `j` of each dynamic point with
-/// `r_ij < max(rcut_i, rcut_j)`, in their kept order.
+/// knn on kept lists: each dynamic point's stored candidates reordered so that those `j`
+/// with `r_ij < max(rcut_i, rcut_j)` come first and are its partners.
 pub(crate) fn keep_union(
     q: &Search<'_>,
     cutoff: &[f32],
-    kept: (&NeighborLists, &NeighborLists),
     fluid: &mut NeighborLists,
     walls: &mut NeighborLists,
 ) {
     let pos = q.pos;
-    let (kf, kw) = kept;
+    assert!(cutoff.len() >= pos.len());
     #[cfg(target_arch = "x86_64")]
     if q.filter.simd() == super::filter::Simd::Avx512 {
-        assert!(cutoff.len() >= pos.len());
-        super::lists::build_pair(fluid, walls, q.layout.n_dynamic, |i, out, out_w| {
+        super::lists::partition_pair(fluid, walls, q.layout.n_dynamic, |i, kf, kw, spill| {
             let (x, ci) = (pos[i], cutoff[i]);
             // SAFETY: as in `keep_within`; `cutoff` is as long as `pos`.
             unsafe {
-                kept512::keep::<true>(pos, cutoff, kf.row(i), x, ci, out);
-                kept512::keep::<true>(pos, cutoff, kw.row(i), x, ci, out_w);
+                (
+                    kept512::partition::<true>(pos, cutoff, kf, x, ci, spill),
+                    kept512::partition::<true>(pos, cutoff, kw, x, ci, spill),
+                )
             }
         });
         return;
     }
-    super::lists::build_pair(fluid, walls, q.layout.n_dynamic, |i, out, out_w| {
+    super::lists::partition_pair(fluid, walls, q.layout.n_dynamic, |i, kf, kw, spill| {
         let (x, ci) = (pos[i], cutoff[i]);
-        keep_nearer_either(pos, cutoff, kf.row(i), x, ci, out);
-        keep_nearer_either(pos, cutoff, kw.row(i), x, ci, out_w);
+        (
+            partition_nearer::<true>(pos, cutoff, kf, x, ci, spill),
+            partition_nearer::<true>(pos, cutoff, kw, x, ci, spill),
+        )
     });
 }
 
@@ -299,31 +298,38 @@ pub(crate) mod kept512 {
         }
     }
 
-    /// Append the entries `j` of `kept` with `|x − p_j|² < r2` (`r` = r2, the rcut test) or,
-    /// with `EITHER`, `< max(r, cutoff[j])²` (the knn union test), in their order.
+    /// [`super::partition_nearer`] on sixteen entries at a time.
     ///
     /// # Safety
-    /// AVX-512F and POPCNT; every entry of `kept` is below `pos.len()` (and `cutoff.len()`
+    /// AVX-512F and POPCNT; every entry of `row` is below `pos.len()` (and `cutoff.len()`
     /// with `EITHER`).
     #[target_feature(enable = "avx512f,popcnt")]
-    pub(crate) unsafe fn keep<const EITHER: bool>(
+    pub(crate) unsafe fn partition<const EITHER: bool>(
         pos: &[Vec3A],
         cutoff: &[f32],
-        kept: &[u32],
+        row: &mut [u32],
         x: Vec3A,
         r: f32,
-        out: &mut Vec<u32>,
-    ) {
-        out.reserve(kept.len());
-        let base = out.len();
-        let mut n = 0;
+        spill: &mut Vec<u32>,
+    ) -> usize {
+        spill.clear();
+        spill.reserve(row.len());
+        let len = row.len();
+        let p = row.as_mut_ptr();
+        let sp = spill.as_mut_ptr();
+        let (mut n, mut m) = (0, 0);
         let vr = _mm512_set1_ps(r);
-        for chunk in kept.chunks(16) {
-            let live = first(chunk.len());
-            // SAFETY: indices in bounds (the caller's); the masked store writes
-            // `count ≤ chunk.len()` slots of the reserved capacity.
+        let mut at = 0;
+        while at < len {
+            let count = (len - at).min(16);
+            let live = first(count);
+            // SAFETY: `at + count ≤ len`; indices in bounds (the caller's). The sixteen
+            // entries are in registers before the stores, which write slots `n .. n + hits`
+            // of the row with `n ≤ at` (entries already read) and `m .. m + misses` of the
+            // spill's `len` reserved slots.
             unsafe {
-                let (d2, j) = dist2_16(pos, chunk, chunk.len(), x);
+                let chunk = std::slice::from_raw_parts(p.add(at), count);
+                let (d2, j) = dist2_16(pos, chunk, count, x);
                 let lim = if EITHER {
                     let c = _mm512_mask_i32gather_ps::<4>(
                         _mm512_setzero_ps(),
@@ -333,23 +339,36 @@ pub(crate) mod kept512 {
                     );
                     // max(c_j, ci): the second operand wins on NaN, as `f32::max(ci, c_j)`
                     // keeps ci when c_j is NaN.
-                    let m = _mm512_max_ps(c, vr);
-                    _mm512_mul_ps(m, m)
+                    let c = _mm512_max_ps(c, vr);
+                    _mm512_mul_ps(c, c)
                 } else {
                     vr
                 };
                 let hit = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(live, d2, lim);
-                let count = hit.count_ones() as usize;
+                let miss = live & !hit;
+                let (h, o) = (hit.count_ones() as usize, miss.count_ones() as usize);
                 _mm512_mask_storeu_epi32(
-                    out.as_mut_ptr().add(base + n).cast(),
-                    first(count),
+                    p.add(n).cast(),
+                    first(h),
                     _mm512_maskz_compress_epi32(hit, j),
                 );
-                n += count;
+                _mm512_mask_storeu_epi32(
+                    sp.add(m).cast(),
+                    first(o),
+                    _mm512_maskz_compress_epi32(miss, j),
+                );
+                n += h;
+                m += o;
             }
+            at += count;
         }
-        // SAFETY: the first `n` slots past `base` were written.
-        unsafe { out.set_len(base + n) };
+        // SAFETY: the first `m ≤ len` slots of the spill were written; the row's slots
+        // from `n` on are `m` long.
+        unsafe {
+            spill.set_len(m);
+            std::ptr::copy_nonoverlapping(sp, p.add(n), m);
+        }
+        n
     }
 
     /// Append `(d², j)` for the entries `j` of `kept` with `|x − p_j|² ≤ r2`, in their order.
@@ -384,5 +403,86 @@ pub(crate) mod kept512 {
         }
         // SAFETY: the first `n` slots past `base` hold the passing pairs.
         unsafe { out.set_len(base + n) };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The kept rows' partitions, scalar and AVX-512, against the definition: the passing
+    /// entries first and the others behind, each part in its order, for rows of every
+    /// length up to four tiles, the rcut test and knn's union test (NaN cut-offs among
+    /// them), bitwise the same on both paths.
+    #[test]
+    fn partitions_put_the_entries_within_reach_first_in_their_order() {
+        let mut s = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        };
+        let n = 500;
+        let unit = |v: u64| (v % 1_000_000) as f32 * 1e-6;
+        let pos: Vec<Vec3A> = (0..n)
+            .map(|_| Vec3A::new(unit(next()), unit(next()), unit(next())))
+            .collect();
+        let cutoff: Vec<f32> = (0..n)
+            .map(|k| {
+                if k % 37 == 0 {
+                    f32::NAN
+                } else {
+                    0.2 + 0.3 * unit(next())
+                }
+            })
+            .collect();
+        let mut spill = Vec::new();
+        for case in 0..600 {
+            let len = case % 70;
+            let row: Vec<u32> = (0..len).map(|_| (next() % n as u64) as u32).collect();
+            let x = pos[case % n];
+            let r = 0.1 + 0.4 * unit(next());
+            for either in [false, true] {
+                let lim = |j: u32| {
+                    if either {
+                        let c = r.max(cutoff[j as usize]);
+                        c * c
+                    } else {
+                        r * r
+                    }
+                };
+                let (pass, rest): (Vec<u32>, Vec<u32>) = row
+                    .iter()
+                    .partition(|&&j| dist2(x, pos[j as usize]) < lim(j));
+                let want: Vec<u32> = pass.iter().chain(&rest).copied().collect();
+                let rr = if either { r } else { r * r };
+                let mut got = row.clone();
+                let k = if either {
+                    partition_nearer::<true>(&pos, &cutoff, &mut got, x, rr, &mut spill)
+                } else {
+                    partition_nearer::<false>(&pos, &cutoff, &mut got, x, rr, &mut spill)
+                };
+                assert_eq!(
+                    (k, &got),
+                    (pass.len(), &want),
+                    "case {case}, either {either}"
+                );
+                #[cfg(target_arch = "x86_64")]
+                if super::super::filter::Simd::detect() == super::super::filter::Simd::Avx512 {
+                    let mut got = row.clone();
+                    // SAFETY: the CPU has AVX-512F (and POPCNT); entries index `pos` and
+                    // `cutoff`.
+                    let k = unsafe {
+                        if either {
+                            kept512::partition::<true>(&pos, &cutoff, &mut got, x, rr, &mut spill)
+                        } else {
+                            kept512::partition::<false>(&pos, &cutoff, &mut got, x, rr, &mut spill)
+                        }
+                    };
+                    assert_eq!((k, &got), (pass.len(), &want), "avx512: case {case}");
+                }
+            }
+        }
     }
 }

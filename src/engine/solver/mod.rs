@@ -508,12 +508,12 @@ impl Solver {
         let s = &self.search;
         [
             ("particles", self.particles.bytes()),
-            ("fluid partners", s.interactions.bytes()),
-            ("wall partners", s.walls.bytes()),
+            ("fluid partners and candidates", s.interactions.bytes()),
+            ("wall partners and candidates", s.walls.bytes()),
             ("walls' fluid lists", s.wall_lists.bytes()),
             ("knn N nearest", s.directed.bytes()),
             ("filter coordinates", s.filter.bytes()),
-            ("kept candidates", s.verlet.bytes()),
+            ("kept lists' anchors and reach", s.verlet.bytes()),
             ("grid", s.scratch_bytes() - s.verlet.bytes()),
             ("pair cache", self.scratch.cache.bytes()),
             ("packed fields", self.scratch.packed.bytes()),

@@ -230,7 +230,7 @@ pub(crate) fn solve<K: Kernel>(
             let row = DISTANCES.with_borrow_mut(|d| {
                 d.clear();
                 // Candidates beyond the bound cannot be partners of this row's kernel.
-                for &j in fluid.row(i).iter().chain(walls.row(i)) {
+                for &j in fluid.stored_row(i).iter().chain(walls.stored_row(i)) {
                     let r = (x - s.pos[j as usize]).length();
                     if r < bound {
                         d.push(r);
