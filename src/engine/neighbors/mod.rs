@@ -431,7 +431,8 @@ impl NeighborSearch {
     /// a build the candidates reach a skin farther, and lists are kept only while no point
     /// has moved half the skin. The caller solves for the radii within the bounds and then
     /// calls [`Self::keep_smooth`].
-    /// The candidates are the partner lists' stored rows ([`NeighborLists::stored_row`]).
+    /// The candidates are the partner lists' stored rows (each row's partners and, behind
+    /// them, its other candidates).
     pub fn smooth_candidates(&self) -> (&NeighborLists, &NeighborLists, &[f32], f32) {
         let v = &self.verlet;
         (
