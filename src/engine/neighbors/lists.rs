@@ -97,7 +97,7 @@ impl NeighborLists {
         (0..self.rows()).flat_map(move |r| self.row(r).iter())
     }
 
-    /// Total number of stored (directed) entries.
+    /// Total number of the rows' (directed) entries: after a partition, of their first parts.
     pub fn total(&self) -> usize {
         self.offsets.last().copied().unwrap_or(0) as usize
     }
