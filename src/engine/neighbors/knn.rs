@@ -199,7 +199,7 @@ pub(crate) fn select_nearest(
                     grid.for_each_run(c, 1, |a, b| gather(q, (a, b), x, i, f32::INFINITY, cand));
                 }
                 let rc2 = loop {
-                    let rc2 = select(cand, m, slot, keys, simd);
+                    let rc2 = select(cand, m, 0.0, slot, keys, simd);
                     if ring == 1 {
                         rep.fewer_than_n += (cand.len() < m) as usize;
                         rep.beyond_cell += (rc2 > cell * cell) as usize;
@@ -250,6 +250,11 @@ pub(crate) fn select_nearest(
 /// decides whether the selection is provably the true N nearest. `prefilter` is `s − 2δ`
 /// (skin less twice the largest displacement since the build) less a rounding margin;
 /// `keep` as in [`select_nearest`].
+///
+/// `band` is a guess of how far a row's N-th distance has moved since the last step: each
+/// row looks for it within `band` of its last cut-off (`cutoff` on entry) and ranks only the
+/// candidates there ([`select`]), falling back to the whole row where the guess was
+/// wrong, so the selection is the same whatever the guess; only its cost depends on it.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn reselect(
     q: &Search<'_>,
@@ -258,6 +263,7 @@ pub(crate) fn reselect(
     n: usize,
     reach: &[f32],
     prefilter: f32,
+    band: f32,
     keep: bool,
     directed: &mut DirectedLists,
     cutoff: &mut [f32],
@@ -290,7 +296,10 @@ pub(crate) fn reselect(
                     // build were within `reach_i − s` and each pair has closed by at most 2δ):
                     // only the candidates within it are selected from, unless fewer than N−1 are.
                     let pre = reach[i] - prefilter;
-                    let pre2 = pre * pre;
+                    // The N-th distance is looked for within `band` of the last cut-off:
+                    // candidates beyond `hi` are not gathered unless fewer than N−1 are nearer.
+                    let (lo, hi) = (cut[k] - band, (cut[k] + band).min(pre));
+                    let (pre2, hi2) = (pre * pre, hi * hi);
                     cand.clear();
                     let gather = |row: &[u32], cand: &mut Vec<Candidate>, r2: f32| {
                         #[cfg(target_arch = "x86_64")]
@@ -312,9 +321,16 @@ pub(crate) fn reselect(
                         // SAFETY: the first `n ≤ row.len()` spare slots were written above.
                         unsafe { cand.set_len(len) };
                     };
-                    gather(kept_fluid.stored_row(i), cand, pre2);
+                    gather(kept_fluid.stored_row(i), cand, hi2);
                     if q.walls_count {
-                        gather(kept_walls.stored_row(i), cand, pre2);
+                        gather(kept_walls.stored_row(i), cand, hi2);
+                    }
+                    if cand.len() < m && hi < pre {
+                        cand.clear();
+                        gather(kept_fluid.stored_row(i), cand, pre2);
+                        if q.walls_count {
+                            gather(kept_walls.stored_row(i), cand, pre2);
+                        }
                     }
                     if cand.len() < m {
                         cand.clear();
@@ -324,7 +340,8 @@ pub(crate) fn reselect(
                         }
                     }
                     let at = if keep { k * sa } else { 0 };
-                    let rc2 = select(cand, m, &mut idx[at..at + sa], keys, simd);
+                    let lo2 = if lo > 0.0 { lo * lo } else { 0.0 };
+                    let rc2 = select(cand, m, lo2, &mut idx[at..at + sa], keys, simd);
                     *len = cand.len().min(m) as u32;
                     let rc = rc2.sqrt().max(floor);
                     cut[k] = rc;
@@ -402,10 +419,20 @@ fn gather(
 /// appended and the selection run again; `keys` is scratch.
 ///
 /// Up to [`RANKED`] candidates (the kept lists' rows) on AVX-512, each candidate's rank is
-/// counted against all the others in registers, branch-free; otherwise a partial sort of
-/// the `(d², position)` keys as integers finds the m-th.
+/// counted against the others in registers, branch-free; otherwise a partial sort of the
+/// `(d², position)` keys as integers finds the m-th. `lo2` is a guess below the m-th
+/// smallest d² (0: none): the ranking counts only against the candidates at or beyond it,
+/// as fewer than m are nearer (else it counts against all), so the result does not depend
+/// on it, only the cost.
 #[inline]
-fn select(cand: &[Candidate], m: usize, out: &mut [u32], keys: &mut Vec<u64>, simd: Simd) -> f32 {
+fn select(
+    cand: &[Candidate],
+    m: usize,
+    lo2: f32,
+    out: &mut [u32],
+    keys: &mut Vec<u64>,
+    simd: Simd,
+) -> f32 {
     if m == 0 {
         return 0.0;
     }
@@ -420,9 +447,9 @@ fn select(cand: &[Candidate], m: usize, out: &mut [u32], keys: &mut Vec<u64>, si
         // SAFETY: `Simd::Avx512` is set only on CPUs with AVX-512F (and POPCNT, which every
         // AVX-512 CPU has: `Simd::detect`); 0 < m < len ≤ RANKED
         // and `out` has room for m.
-        return unsafe { ranked::select(cand, m, &mut out[..m]) };
+        return unsafe { ranked::select(cand, m, lo2, &mut out[..m]) };
     }
-    let _ = simd;
+    let _ = (simd, lo2);
     // Squared distances are non-negative, so their bit patterns order as the values do.
     let key = |p: usize, c: &Candidate| ((c.d2.to_bits() as u64) << 32) | p as u64;
     keys.clear();
@@ -458,21 +485,26 @@ mod ranked {
     /// # Safety
     /// The CPU has AVX-512F and POPCNT; `0 < m < cand.len() ≤ RANKED`, `out.len() == m`.
     #[target_feature(enable = "avx512f,popcnt")]
-    pub(super) unsafe fn select(cand: &[Candidate], m: usize, out: &mut [u32]) -> f32 {
+    pub(super) unsafe fn select(cand: &[Candidate], m: usize, lo2: f32, out: &mut [u32]) -> f32 {
         // SAFETY: the features are enabled here; the bounds are the caller's.
         unsafe {
             match cand.len().div_ceil(16) {
-                1 => select_in::<1>(cand, m, out),
-                2 => select_in::<2>(cand, m, out),
-                3 => select_in::<3>(cand, m, out),
-                _ => select_in::<REGS>(cand, m, out),
+                1 => select_in::<1>(cand, m, lo2, out),
+                2 => select_in::<2>(cand, m, lo2, out),
+                3 => select_in::<3>(cand, m, lo2, out),
+                _ => select_in::<REGS>(cand, m, lo2, out),
             }
         }
     }
 
     /// [`select`] with the candidates in `R` registers.
     #[inline(always)]
-    unsafe fn select_in<const R: usize>(cand: &[Candidate], m: usize, out: &mut [u32]) -> f32 {
+    unsafe fn select_in<const R: usize>(
+        cand: &[Candidate],
+        m: usize,
+        lo2: f32,
+        out: &mut [u32],
+    ) -> f32 {
         let n = cand.len();
         let p = cand.as_ptr() as *const i32;
         // SAFETY (whole body): register operations, loads of lanes inside `cand` (masked
@@ -499,10 +531,34 @@ mod ranked {
                     _mm512_mask_blend_epi32(live[r], max, _mm512_permutex2var_epi32(a, even, b));
                 pts[r] = _mm512_permutex2var_epi32(a, odd, b);
             }
+            // The candidates nearer than the guess are selected for certain when fewer than
+            // m are; the others (the band) are ranked against each other, from the count of
+            // those nearer. Their keys go to `band`, padded by a register's worth.
+            let vlo = _mm512_set1_epi32(lo2.to_bits() as i32);
+            let mut near = [0u16; R];
+            let mut inside = 0;
+            for r in 0..R {
+                near[r] = _mm512_mask_cmplt_epu32_mask(live[r], key[r], vlo);
+                inside += near[r].count_ones() as usize;
+            }
+            if inside >= m {
+                near = [0; R];
+                inside = 0;
+            }
+            let mut band = [0u32; RANKED + 16];
+            let mut nb = 0;
+            for r in 0..R {
+                let b = live[r] & !near[r];
+                _mm512_storeu_si512(
+                    band.as_mut_ptr().add(nb).cast(),
+                    _mm512_maskz_compress_epi32(b, key[r]),
+                );
+                nb += b.count_ones() as usize;
+            }
             let one = _mm512_set1_epi32(1);
-            let mut rank = [_mm512_setzero_si512(); R];
-            for c in cand {
-                let ki = _mm512_set1_epi32(c.d2.to_bits() as i32);
+            let mut rank = [_mm512_set1_epi32(inside as i32); R];
+            for &k in &band[..nb] {
+                let ki = _mm512_set1_epi32(k as i32);
                 for r in 0..R {
                     let nearer = _mm512_cmpgt_epu32_mask(key[r], ki); // k_i < k_l
                     rank[r] = _mm512_mask_add_epi32(rank[r], nearer, rank[r], one);
@@ -512,7 +568,7 @@ mod ranked {
             let mut sel = [0u16; R];
             let mut total = 0;
             for r in 0..R {
-                sel[r] = _mm512_mask_cmplt_epu32_mask(live[r], rank[r], vm);
+                sel[r] = near[r] | _mm512_mask_cmplt_epu32_mask(live[r] & !near[r], rank[r], vm);
                 total += sel[r].count_ones() as usize;
             }
             let mut rc2 = 0u32;
@@ -644,8 +700,12 @@ mod tests {
         };
         let mut keys = Vec::new();
         for case in 0..4000 {
-            let len = 1 + (next() % 120) as usize;
+            let mut len = 1 + (next() % 120) as usize;
             let m = 1 + (next() % 70) as usize;
+            if case % 4 == 1 {
+                // A few more candidates than m: bands narrow enough to be ranked alone.
+                len = m + 1 + (next() % 14) as usize;
+            }
             // Few distinct values in some cases (ties at the m-th), many in others.
             let levels = if case % 3 == 0 { 5 } else { 1 << 20 };
             let cand: Vec<Candidate> = (0..len)
@@ -663,9 +723,20 @@ mod tests {
             let want_rc2 = cand[order[take - 1]].d2;
             for simd in [Simd::Scalar, Simd::detect()] {
                 let mut out = vec![u32::MAX; m];
-                let rc2 = select(&cand, m, &mut out, &mut keys, simd);
+                let rc2 = select(&cand, m, 0.0, &mut out, &mut keys, simd);
                 assert_eq!(rc2, want_rc2, "case {case} ({simd:?}): len {len}, m {m}");
                 assert_eq!(&out[..take], &want[..], "case {case} ({simd:?})");
+                // The banded selection, whatever its guess: too low, close below, at the
+                // m-th distance (ties there), just above it, far above.
+                let below = |k: usize| cand[order[take.saturating_sub(1 + k)]].d2;
+                let guesses = [0.0, 0.5, 0.99, 1.0, 1.0001, 3.0].map(|f| want_rc2 * f);
+                for lo2 in guesses.into_iter().chain([0, 1, 3].map(below)) {
+                    let f = lo2 / want_rc2;
+                    let mut out = vec![u32::MAX; m];
+                    let rc2 = select(&cand, m, lo2, &mut out, &mut keys, simd);
+                    assert_eq!(rc2, want_rc2, "case {case} banded at {f}: len {len}, m {m}");
+                    assert_eq!(&out[..take], &want[..], "case {case} banded at {f}");
+                }
             }
         }
     }

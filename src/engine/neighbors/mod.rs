@@ -510,6 +510,9 @@ impl NeighborSearch {
                     &v.reach,
                     // A little less than s − 2δ, so that rounding cannot drop a neighbour.
                     skin - 2.0 * v.moved * (1.0 + 1e-3) - 1e-3 * skin,
+                    // A row's N-th distance moves by at most twice a step's largest
+                    // displacement; the band guesses it from the last step's.
+                    BAND * v.stepped + 1e-3 * skin,
                     keep_directed,
                     &mut self.directed,
                     &mut cutoff[..n_dyn],
@@ -692,6 +695,11 @@ fn image_reach(images: &[u32], reach: &mut [f32], layout: Layout, far: f32) -> f
 /// kernel-weighted sense within any radius near its N-th distance and keeps the bound,
 /// counted in [`KnnReport::fewer_than_n`].
 pub const SMOOTH_REACH: f32 = 1.3;
+
+/// The knn re-selection's band ([`knn::reselect`]) in steps' largest displacements: twice
+/// bounds the change of a row's N-th distance over one step, the rest is room for a step
+/// that moved farther than the last.
+const BAND: f32 = 3.0;
 
 /// Rings of cells of edge `cell` needed to reach a radius `r`.
 pub fn rings_for(r: f32, cell: f32) -> usize {

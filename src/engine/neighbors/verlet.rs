@@ -63,6 +63,11 @@ pub struct Verlet {
     key: Option<Key>,
     /// Largest displacement of a dynamic point since the last build (m), as last checked.
     pub(crate) moved: f32,
+    /// How much `moved` grew at the last check (m): a guess of a step's largest
+    /// displacement, for the knn re-selection's band ([`super::knn::reselect`]). Not saved:
+    /// a guess, which the selection does not depend on.
+    #[serde(skip)]
+    pub(crate) stepped: f32,
     /// Full searches: every step's without a skin, and the solver's first, before step 1.
     pub builds: u64,
     /// Steps whose lists came from the kept candidates.
@@ -128,6 +133,7 @@ impl Verlet {
                 }
             })
             .reduce(|| 0.0, f32::max);
+        self.stepped = (moved - self.moved).max(0.0);
         self.moved = moved;
         2.0 * moved < skin * (1.0 - MARGIN)
     }
