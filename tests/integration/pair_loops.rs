@@ -151,9 +151,53 @@ fn tiled_pair_loops_agree_with_the_scalar_reference_for_every_option() {
     );
 }
 
+/// The bytes of the pair cache after a step of `start` with `loops`.
+fn pair_cache_after_a_step(start: &Solver, loops: PairLoops) -> usize {
+    let mut s = start.clone();
+    assert!(s.set_pair_loops(loops));
+    s.step().expect("no blow-up");
+    let parts = s.memory_parts();
+    parts
+        .iter()
+        .find(|(name, _)| *name == "pair cache")
+        .unwrap()
+        .1
+}
+
+/// A uniform kernel's gradients are evaluated afresh in every tiled pass, so rcut holds no
+/// pair cache with the tiles (the accuracy test above shows the same numbers); the
+/// symmetrised kernel (knn) and the scalar reference keep them.
+#[test]
+fn tiles_keep_the_pair_cache_only_for_the_symmetrised_kernel() {
+    for method in ["rcut", "knn"] {
+        let start = developed(method, "cubic", &[]);
+        assert!(
+            pair_cache_after_a_step(&start, PairLoops::Scalar) > 0,
+            "{method}"
+        );
+        for loops in [PairLoops::Sse2, PairLoops::Avx2, PairLoops::Avx512] {
+            if !loops.supported() {
+                continue;
+            }
+            let bytes = pair_cache_after_a_step(&start, loops);
+            if method == "rcut" {
+                assert_eq!(bytes, 0, "{method}, {loops}");
+            } else {
+                assert!(bytes > 0, "{method}, {loops}");
+            }
+        }
+    }
+}
+
 #[test]
 fn tiled_pair_loops_do_not_depend_on_the_thread_count() {
-    let start = developed("knn", "cubic", &[]);
+    for method in ["rcut", "knn"] {
+        thread_count_free(method);
+    }
+}
+
+fn thread_count_free(method: &str) {
+    let start = developed(method, "cubic", &[]);
     let loops = PairLoops::detect();
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -175,5 +219,5 @@ fn tiled_pair_loops_do_not_depend_on_the_thread_count() {
                 .collect::<Vec<u32>>()
         })
     };
-    assert_eq!(run(1), run(2), "{loops}: 1 thread against 2");
+    assert_eq!(run(1), run(2), "{method}, {loops}: 1 thread against 2");
 }

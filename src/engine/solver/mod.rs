@@ -481,8 +481,10 @@ impl Solver {
     /// Choose the implementation of the pair loops; one this CPU cannot run is refused
     /// (returns false, and the current one stays).
     pub fn set_pair_loops(&mut self, loops: PairLoops) -> bool {
-        if loops.supported() {
+        if loops.supported() && loops != self.pair_loops {
             self.pair_loops = loops;
+            // The new loops may keep the kernel gradients where the old ones did not.
+            self.scratch.cache_valid = false;
         }
         loops.supported()
     }

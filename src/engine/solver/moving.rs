@@ -21,7 +21,8 @@ impl Solver {
         let search = &self.search;
         let (lists, uniform) = pair_setup(search);
         let s = &mut self.scratch;
-        let cached = s.cache_valid;
+        // A checkpoint resumed with other pair loops may hold no cache for these lists.
+        let cached = s.cache_valid && s.cache.holds(lists);
         let loops = self.pair_loops;
         with_pair_kernel!(params.kernel, uniform, |k| {
             advance_continuity(loops, k, params, p, lists, s, 0.5 * dt, cached)
@@ -97,9 +98,8 @@ impl Solver {
             .for_each(|(v, a)| *v += *a * half);
     }
 
-    /// moving (end): particle shifting ([`lind2012`]) over the lists and kernel gradients of
-    /// the force pass, which are those of the current positions; the gradients are stale
-    /// afterwards.
+    /// moving (end): particle shifting ([`lind2012`]) over the lists and positions of the
+    /// force pass; the kept kernel gradients are stale afterwards.
     pub(super) fn shift(&mut self, dt: f32) {
         let p = &mut self.particles;
         let n = p.n_active;
@@ -113,8 +113,6 @@ impl Solver {
             cutoff: &p.cutoff,
             fluid: lists.fluid,
             walls: lists.walls,
-            g_fluid: &s.cache.fluid,
-            g_walls: &s.cache.walls,
         };
         with_pair_kernel!(params.kernel, uniform, |k| lind2012::displacements(
             k,

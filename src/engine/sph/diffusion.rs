@@ -314,23 +314,44 @@ pub mod fourtakas2019 {
     }
 
     impl Fourtakas2019 {
-        /// `1/c² = (ρ0/ρ)^{γ−1}/c0²`, the inverse slope of the Tait equation of state.
-        #[inline]
-        fn inv_c_sq(&self, rho: f32) -> f32 {
+        /// `1/c² = (ρ0/ρ)^{γ−1}/c0²`, the inverse slope of the Tait equation of state, from
+        /// `1/ρ`.
+        #[inline(always)]
+        fn inv_c_sq(&self, inv_rho: f32) -> f32 {
             debug_assert_eq!(eos::GAMMA, 7.0);
-            let y = self.rho0 / rho;
+            let y = self.rho0 * inv_rho;
             let y3 = y * y * y;
             y3 * y3 * self.inv_c0_sq
         }
 
         /// ψ_ij with `x_ji` in components (`g·x_ji` summed as `Vec3A::dot` sums it, so
-        /// both pair loops get the same ψ).
+        /// both pair loops get the same ψ), given `1/ρ_j`.
         #[inline(always)]
-        fn psi3(&self, inv_ci: f32, rho_i: f32, rho_j: f32, x: [f32; 3]) -> f32 {
+        fn psi3(&self, inv_ci: f32, rho_i: f32, rho_j: f32, inv_rho_j: f32, x: [f32; 3]) -> f32 {
             let g = self.gravity;
             let dp_h = 0.5 * (rho_i + rho_j) * ((g.x * x[0] + g.y * x[1]) + g.z * x[2]);
-            let drho_h = dp_h * 0.5 * (inv_ci + self.inv_c_sq(rho_j));
+            let drho_h = dp_h * 0.5 * (inv_ci + self.inv_c_sq(inv_rho_j));
             2.0 * ((rho_j - rho_i) - drho_h)
+        }
+
+        /// The whole term, both pair loops: one division per pair (`1/ρ_j` serves `1/c_j²`
+        /// and the volume `m/ρ_j`).
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        fn term_of(
+            &self,
+            inv_ci: f32,
+            rho_i: f32,
+            rho_j: f32,
+            x: [f32; 3],
+            g_ij: f32,
+            h: f32,
+            dc: f32,
+            mass: f32,
+        ) -> f32 {
+            let inv_rho_j = 1.0 / rho_j;
+            let psi = self.psi3(inv_ci, rho_i, rho_j, inv_rho_j, x);
+            dc * h * psi * (-g_ij) * (mass * inv_rho_j)
         }
     }
 
@@ -339,11 +360,27 @@ pub mod fourtakas2019 {
         type Row = f32;
         #[inline]
         fn row(&self, _: usize, rho_i: f32) -> f32 {
-            self.inv_c_sq(rho_i)
+            self.inv_c_sq(1.0 / rho_i)
         }
         #[inline]
         fn psi(&self, inv_ci: f32, _: usize, _: usize, rho_i: f32, rho_j: f32, x_ji: Vec3A) -> f32 {
-            self.psi3(inv_ci, rho_i, rho_j, x_ji.to_array())
+            self.psi3(inv_ci, rho_i, rho_j, 1.0 / rho_j, x_ji.to_array())
+        }
+        #[inline]
+        fn term(
+            &self,
+            inv_ci: f32,
+            _: usize,
+            _: usize,
+            rho_i: f32,
+            rho_j: f32,
+            x_ji: Vec3A,
+            g_ij: f32,
+            h: f32,
+            dc: f32,
+            mass: f32,
+        ) -> f32 {
+            self.term_of(inv_ci, rho_i, rho_j, x_ji.to_array(), g_ij, h, dc, mass)
         }
         #[inline(always)]
         fn term3(
@@ -359,8 +396,7 @@ pub mod fourtakas2019 {
             dc: f32,
             mass: f32,
         ) -> f32 {
-            let psi = self.psi3(inv_ci, rho_i, rho_j, x);
-            dc * h * psi * (-g_ij) * (mass / rho_j)
+            self.term_of(inv_ci, rho_i, rho_j, x, g_ij, h, dc, mass)
         }
     }
 }

@@ -25,6 +25,13 @@ pub trait PairKernel: Copy + Send + Sync {
     /// Whether the kernel reads the partner's cut-off (per-particle radii): the tiled loops
     /// gather it only then.
     const PER_PARTICLE: bool;
+    /// Whether the tiled passes keep each pair's kernel gradient factor in the
+    /// [`PairCache`] from the pass that evaluates it to the passes that read it. A uniform
+    /// kernel's factor is evaluated afresh in every pass instead: a square root and a
+    /// polynomial per lane cost less than storing and streaming back four bytes per pair,
+    /// and the cache is a quarter of rcut's memory. The symmetrised kernel's factor costs
+    /// two kernel evaluations, so it is kept. (The scalar reference always keeps it.)
+    const KEEPS_GRADIENTS: bool;
     /// `W_ij`.
     fn w(&self, r: f32, ci: f32, cj: f32) -> f32;
     /// `dW_ij/dr`.
@@ -42,6 +49,7 @@ pub(crate) struct Uniform<K>(pub K, pub f32);
 
 impl<K: Kernel> PairKernel for Uniform<K> {
     const PER_PARTICLE: bool = false;
+    const KEEPS_GRADIENTS: bool = false;
     #[inline]
     fn w(&self, r: f32, _: f32, _: f32) -> f32 {
         self.0.w(r, self.1)
@@ -66,6 +74,7 @@ pub(crate) struct Symmetrised<K>(pub K);
 
 impl<K: Kernel> PairKernel for Symmetrised<K> {
     const PER_PARTICLE: bool = true;
+    const KEEPS_GRADIENTS: bool = true;
     #[inline]
     fn w(&self, r: f32, ci: f32, cj: f32) -> f32 {
         0.5 * (self.0.w(r, ci) + self.0.w(r, cj))
@@ -157,7 +166,8 @@ pub(crate) struct Support<'a> {
 /// Per-pair values kept from the density pass for the force pass: the kernel gradient
 /// factor `g_ij = (dW_ij/dr)/r_ij`, so that `∇_i W_ij = x_ij·g_ij`, aligned with the entries
 /// of the fluid and wall lists. Positions do not change between the two passes, so the
-/// distance and the kernel are evaluated once per pair and step.
+/// kernel is evaluated once per pair and step where it is kept (see
+/// [`PairKernel::KEEPS_GRADIENTS`]; otherwise the cache is empty).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub(crate) struct PairCache {
     /// `g_ij` of the fluid partners.
@@ -174,6 +184,22 @@ impl PairCache {
         let slack = crate::par::Slack { div: 16, extra: 0 };
         slack.resize(&mut self.fluid, lists.fluid.total(), 0.0);
         slack.resize(&mut self.walls, lists.walls.total(), 0.0);
+    }
+
+    /// Whether the passes of kernel `P` run by `loops` keep the gradients here (see
+    /// [`PairKernel::KEEPS_GRADIENTS`]).
+    pub(crate) fn kept<P: PairKernel>(loops: PairLoops) -> bool {
+        loops == PairLoops::Scalar || P::KEEPS_GRADIENTS
+    }
+
+    /// Whether the cache is sized for `lists` (a pass may read it only then).
+    pub(crate) fn holds(&self, lists: Partners<'_>) -> bool {
+        self.fluid.len() == lists.fluid.total() && self.walls.len() == lists.walls.total()
+    }
+
+    /// Give the buffers back (the passes that run evaluate the gradients afresh).
+    pub(crate) fn release(&mut self) {
+        *self = Self::default();
     }
 
     /// Bytes held.
@@ -236,6 +262,29 @@ where
     );
 }
 
+/// [`pair_rows`] when the passes keep the gradients (`cache` sized for the lists), or else
+/// each row with empty slices (`cache` released).
+fn rows_with_cache<P: PairKernel, F>(
+    loops: PairLoops,
+    lists: Partners<'_>,
+    cache: &mut PairCache,
+    out: &mut [f32],
+    f: &F,
+) where
+    F: Fn(usize, &mut [f32], &mut [f32], &mut f32) + Sync,
+{
+    if PairCache::kept::<P>(loops) {
+        cache.fit(lists);
+        pair_rows(lists, cache, out, f);
+    } else {
+        cache.release();
+        out.par_iter_mut()
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, o)| f(i, &mut [], &mut [], o));
+    }
+}
+
 /// Kernel-summation density of the fluid rows `0..rho.len()`; also fills `cache`.
 /// `xr` must hold the positions.
 #[allow(clippy::too_many_arguments)]
@@ -250,7 +299,6 @@ pub(crate) fn summation_density<P: PairKernel>(
     rho: &mut [f32],
 ) {
     let Support { cutoff, lists } = support;
-    cache.fit(lists);
     if loops != PairLoops::Scalar {
         let pass = tiles::Summation {
             k,
@@ -262,9 +310,10 @@ pub(crate) fn summation_density<P: PairKernel>(
         let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
             *out = tiles::run(loops, &pass, i, gf, gw);
         };
-        pair_rows(lists, cache, rho, &row);
+        rows_with_cache::<P, _>(loops, lists, cache, rho, &row);
         return;
     }
+    cache.fit(lists);
     let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
         let (xi, ci) = (xyz(xr[i]), cutoff[i]);
         let mut sum = self_weight(kind, ci);
@@ -426,9 +475,6 @@ pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
         cutoff,
         lists,
     } = c;
-    if !CACHED {
-        cache.fit(lists);
-    }
     let m = p.mass;
     let dc = p.delta * p.speed_of_sound;
     if loops != PairLoops::Scalar {
@@ -442,8 +488,15 @@ pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
         let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
             *out = tiles::run(loops, &pass, i, gf, gw);
         };
-        pair_rows(lists, cache, drho, &row);
+        if CACHED && P::KEEPS_GRADIENTS {
+            pair_rows(lists, cache, drho, &row); // read, sized by the pass that filled it
+        } else {
+            rows_with_cache::<P, _>(loops, lists, cache, drho, &row);
+        }
         return;
+    }
+    if !CACHED {
+        cache.fit(lists);
     }
     let row = |i: usize, gf: &mut [f32], gw: &mut [f32], out: &mut f32| {
         let (a, vi, ci) = (xr[i], vel[i], cutoff[i]);
@@ -593,8 +646,9 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
                     // pairs (min instead of a branch: the sign of vr is
                     // unpredictable).
                     if alpha > 0.0 {
-                        let mu = h * vr.min(0.0) / (r2 + eps);
-                        coef += -alpha * c0 * mu / (0.5 * (rhoi + rhoj));
+                        // One division: μ_ij = h·min(v·x, 0)/(r² + ε) over ρ̄_ij.
+                        let den = (r2 + eps) * (0.5 * (rhoi + rhoj));
+                        coef += -alpha * c0 * (h * vr.min(0.0)) / den;
                     }
                     coef
                 };

@@ -49,16 +49,11 @@ pub(crate) struct Inputs<'a> {
     pub fluid: &'a NeighborLists,
     /// Wall partners.
     pub walls: &'a NeighborLists,
-    /// Kernel gradient factors `g_ij = (dW_ij/dr)/r` of the fluid and wall lists, valid for
-    /// these positions.
-    pub g_fluid: &'a [f32],
-    /// Same for the wall lists.
-    pub g_walls: &'a [f32],
 }
 
-/// The shift of each fluid row `0..out.len()`, from the kernel gradients of the last force pass
-/// (the positions have not moved since). `a` is the coefficient A, `dt` the step, `dx` the
-/// spacing, `mass` the particle mass. Returns the number of particles shifted.
+/// The shift of each fluid row `0..out.len()` at the positions of the last force pass. `a`
+/// is the coefficient A, `dt` the step, `dx` the spacing, `mass` the particle mass. Returns
+/// the number of particles shifted.
 pub(crate) fn displacements<P: PairKernel>(
     k: P,
     inp: Inputs<'_>,
@@ -68,7 +63,6 @@ pub(crate) fn displacements<P: PairKernel>(
     dx: f32,
     out: &mut [Vec3A],
 ) -> usize {
-    let _ = k; // the gradients come from the pass's cache; the kernel type keeps eq. (1)
     let cap = MAX_SHIFT * dx;
     out.par_iter_mut()
         .enumerate()
@@ -81,12 +75,19 @@ pub(crate) fn displacements<P: PairKernel>(
             }
             let mut grad_c = Vec3A::ZERO;
             let mut div = 0.0_f32;
-            for (list, gs) in [(inp.fluid, inp.g_fluid), (inp.walls, inp.g_walls)] {
-                let start = list.offsets()[i] as usize;
-                let row = list.row(i);
-                for (&j, &g) in row.iter().zip(&gs[start..start + row.len()]) {
-                    let b = inp.xr[j as usize];
+            let ci = inp.cutoff[i];
+            for list in [inp.fluid, inp.walls] {
+                for &j in list.row(i) {
+                    let j = j as usize;
+                    let b = inp.xr[j];
                     let rij = xi - Vec3A::from_vec4(b);
+                    let r2 = rij.length_squared();
+                    if r2 <= 0.0 {
+                        continue; // coincident points: no well-defined gradient
+                    }
+                    let r = r2.sqrt();
+                    // ∇_i W_ij = x_ij·g with eq. (1)'s kernel for per-particle radii.
+                    let g = k.dw(r, ci, inp.cutoff[j]) / r;
                     let vj = mass / b.w;
                     grad_c += rij * (g * vj);
                     div -= rij.length_squared() * g * vj;

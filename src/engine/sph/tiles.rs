@@ -703,7 +703,10 @@ impl<P: PairKernel> Summation<'_, P> {
         acc: &mut [f32; LANES],
     ) {
         let cutoff = self.support.cutoff;
-        for (jc, gc) in js.chunks(LANES).zip(gs.chunks_mut(LANES)) {
+        // Kept gradients (`gs` empty otherwise): one slice per tile.
+        let mut gcs = gs.chunks_mut(LANES);
+        for jc in js.chunks(LANES) {
+            let gc = gcs.next().unwrap_or_default();
             let t = Tile::gather::<G, _, _>(
                 i,
                 jc,
@@ -723,7 +726,9 @@ impl<P: PairKernel> Summation<'_, P> {
                 g[l] = if live && r > 0.0 { dw / r } else { 0.0 };
                 acc[l] += if live { w } else { 0.0 };
             }
-            G::store_f32(gc, &g);
+            if P::KEEPS_GRADIENTS {
+                G::store_f32(gc, &g);
+            }
         }
     }
 }
@@ -773,14 +778,19 @@ impl<P: PairKernel, D: Diffusion, const CACHED: bool> DensityRate<'_, P, D, CACH
     ) {
         let c = &self.c;
         let m = self.mass;
-        for (jc, gc) in js.chunks(LANES).zip(gs.chunks_mut(LANES)) {
+        // The gradients are read (`CACHED`), or evaluated and stored, only where the kernel
+        // keeps them (`gs` is empty otherwise): one slice per tile.
+        let (read, store) = (CACHED && P::KEEPS_GRADIENTS, !CACHED && P::KEEPS_GRADIENTS);
+        let mut gcs = gs.chunks_mut(LANES);
+        for jc in js.chunks(LANES) {
+            let gc = gcs.next().unwrap_or_default();
             let t =
-                Tile::gather::<G, _, _>(i, jc, c.xr, c.vel, c.cutoff, P::PER_PARTICLE, gc, CACHED);
+                Tile::gather::<G, _, _>(i, jc, c.xr, c.vel, c.cutoff, P::PER_PARTICLE, gc, read);
             let mut g = [0.0_f32; LANES];
             for l in 0..LANES {
                 let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
                 let live = l < t.n;
-                let gij = if CACHED {
+                let gij = if read {
                     t.g[l]
                 } else {
                     let r2 = (rx * rx + ry * ry) + rz * rz;
@@ -802,7 +812,7 @@ impl<P: PairKernel, D: Diffusion, const CACHED: bool> DensityRate<'_, P, D, CACH
                 }
                 acc[l] += if live { term } else { 0.0 };
             }
-            if !CACHED {
+            if store {
                 G::store_f32(gc, &g);
             }
         }
@@ -855,7 +865,8 @@ pub(crate) struct Forces<'a, P, const RIEMANN: bool> {
     pub cutoff: &'a [f32],
     /// Partners.
     pub lists: Partners<'a>,
-    /// Kernel gradient factors of the fluid partners (pair cache).
+    /// Kernel gradient factors of the fluid partners (pair cache; empty, and evaluated
+    /// afresh, where the kernel does not keep them).
     pub gf: &'a [f32],
     /// Kernel gradient factors of the wall partners.
     pub gw: &'a [f32],
@@ -877,12 +888,23 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
         let (m, rho0, c0, alpha, nu) = (self.mass, self.rho0, self.c0, self.alpha, self.nu);
         let (xr, vp) = (&self.packed.xr[..], &self.packed.vp[..]);
         let (rhoi, pi_term) = (xi.w, vi.w);
-        for (jc, gc) in js.chunks(LANES).zip(gs.chunks(LANES)) {
-            let t = Tile::gather::<G, _, _>(i, jc, xr, vp, self.cutoff, P::PER_PARTICLE, gc, true);
+        let read = P::KEEPS_GRADIENTS;
+        let mut gcs = gs.chunks(LANES);
+        for jc in js.chunks(LANES) {
+            let gc = gcs.next().unwrap_or_default();
+            let t = Tile::gather::<G, _, _>(i, jc, xr, vp, self.cutoff, P::PER_PARTICLE, gc, read);
             for l in 0..LANES {
                 let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
                 let r2 = (rx * rx + ry * ry) + rz * rz;
-                let gij = t.g[l]; // zero for coincident points and in the padding
+                // Zero for coincident points and in the padding (the row itself); evaluated
+                // as the density pass did, so bitwise the factor it would have kept.
+                let gij = if read {
+                    t.g[l]
+                } else {
+                    let r = r2.sqrt();
+                    let gij = self.k.dw(r, ci, t.c[l]) / r;
+                    if r2 > 0.0 { gij } else { 0.0 }
+                };
                 let (gx, gy, gz) = (rx * gij, ry * gij, rz * gij);
                 let rhoj = t.w[l];
                 let (wx, wy, wz) = if MIRRORED {
@@ -902,8 +924,9 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
                 } else {
                     let mut coef = pi_term + t.q[l];
                     if alpha > 0.0 {
-                        let mu = h * vr.min(0.0) / (r2 + eps);
-                        coef += -alpha * c0 * mu / (0.5 * (rhoi + rhoj));
+                        // One division: μ_ij = h·min(v·x, 0)/(r² + ε) over ρ̄_ij.
+                        let den = (r2 + eps) * (0.5 * (rhoi + rhoj));
+                        coef += -alpha * c0 * (h * vr.min(0.0)) / den;
                     }
                     coef
                 };
@@ -935,7 +958,11 @@ impl<P: PairKernel, const RIEMANN: bool> RowPass for Forces<'_, P, RIEMANN> {
         let (fluid, walls) = (self.lists.fluid, self.lists.walls);
         let (fs, ws) = (fluid.offsets()[i] as usize, walls.offsets()[i] as usize);
         let (fj, wj) = (fluid.row(i), walls.row(i));
-        let (fg, wg) = (&self.gf[fs..fs + fj.len()], &self.gw[ws..ws + wj.len()]);
+        let (fg, wg) = if P::KEEPS_GRADIENTS {
+            (&self.gf[fs..fs + fj.len()], &self.gw[ws..ws + wj.len()])
+        } else {
+            (&[][..], &[][..])
+        };
         let viscous = self.nu > 0.0;
         if viscous {
             self.list::<G, false, true>(i, xi, vi, ci, fj, fg, &mut acc);
