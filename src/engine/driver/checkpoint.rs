@@ -24,8 +24,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 const MAGIC: &[u8; 8] = b"SPHLABCK";
-/// Bumped whenever a saved type changes shape.
-const FORMAT: u32 = 3;
+/// Bumped whenever a saved type changes shape or meaning (format 4: rcut's pair cache may be
+/// empty while marked valid, which a build of format 3 would read).
+const FORMAT: u32 = 4;
 
 /// Everything a run needs to continue.
 #[derive(Clone, Debug, Serialize, Deserialize)]
