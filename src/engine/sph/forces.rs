@@ -27,10 +27,12 @@ pub trait PairKernel: Copy + Send + Sync {
     const PER_PARTICLE: bool;
     /// Whether the tiled passes keep each pair's kernel gradient factor in the
     /// [`PairCache`] from the pass that evaluates it to the passes that read it. A uniform
-    /// kernel's factor is evaluated afresh in every pass instead: a square root and a
-    /// polynomial per lane cost less than storing and streaming back four bytes per pair,
-    /// and the cache is a quarter of rcut's memory. The symmetrised kernel's factor costs
-    /// two kernel evaluations, so it is kept. (The scalar reference always keeps it.)
+    /// kernel's factor is evaluated afresh in every pass instead: a square root, a division
+    /// and a polynomial per lane cost about what storing and streaming back four bytes per
+    /// pair cost, and the cache was a quarter of rcut's memory at 1M particles. The
+    /// symmetrised kernel's factor costs two kernel evaluations, so it is kept (evaluated,
+    /// knn's force-density phase ran 1.1–1.24× slower; `benches/NOTES.md`). The scalar
+    /// reference always keeps it.
     const KEEPS_GRADIENTS: bool;
     /// `W_ij`.
     fn w(&self, r: f32, ci: f32, cj: f32) -> f32;

@@ -90,7 +90,7 @@ pub(crate) fn displacements<P: PairKernel>(
                     let g = k.dw(r, ci, inp.cutoff[j]) / r;
                     let vj = mass / b.w;
                     grad_c += rij * (g * vj);
-                    div -= rij.length_squared() * g * vj;
+                    div -= r2 * g * vj;
                 }
             }
             if div < SPLASH_DIVERGENCE {
