@@ -179,17 +179,30 @@ pub(crate) fn select_nearest(
                 // from the whole block, and it is exact. It is tried only where the block's
                 // mean density predicts N−1 points within g with a margin, since a failed
                 // try costs a second gather (cells of rN, the free surface).
+                //
+                // The radius tried first is the row's last cut-off (`cutoff` on entry, which
+                // follows the particles through the reordering), [`GUESS`] wider, where the
+                // block covers it: the N-th distance moves little in a step, and about N
+                // candidates are then ranked instead of the whole guaranteed ball.
                 let g = grid.guaranteed_radius(x, c, 1);
                 cand.clear();
-                if skip_far_cells
-                    && g.is_finite()
-                    && m > 0
-                    && likely_within(grid, c, g, m, q.walls_count)
-                {
-                    let g2 = g * g;
-                    grid.for_each_run_within(x, c, 1, g, |a, b| gather(q, (a, b), x, i, g2, cand));
-                    if cand.len() < m {
-                        cand.clear();
+                if skip_far_cells && g.is_finite() && m > 0 {
+                    let last = cut[k] * GUESS;
+                    let r = if last > 0.0 && last < g {
+                        last
+                    } else if likely_within(grid, c, g, m, q.walls_count) {
+                        g
+                    } else {
+                        f32::NAN
+                    };
+                    if r.is_finite() {
+                        let r2 = r * r;
+                        grid.for_each_run_within(x, c, 1, r, |a, b| {
+                            gather(q, (a, b), x, i, r2, cand)
+                        });
+                        if cand.len() < m {
+                            cand.clear();
+                        }
                     }
                 }
                 let mut ring = 1;
@@ -241,6 +254,11 @@ pub(crate) fn select_nearest(
             max_cutoff_bits: acc.max_cutoff_bits.max(r.max_cutoff_bits),
         })
 }
+
+/// How much wider than a row's last cut-off a build first looks for its N nearest (see
+/// [`select_nearest`]); a row whose N-th distance grew more since the last step gathers its
+/// whole block.
+const GUESS: f32 = 1.05;
 
 /// Lists kept across steps ([`super::verlet`]): select each dynamic row's N−1 nearest from
 /// its kept candidates (the stored rows of `kept_fluid`, and of `kept_walls` when walls
