@@ -147,6 +147,46 @@ fn smaller_cells_scan_more_rings_and_stay_exact() {
     check_rcut(&pts, 0.2, 0.34);
 }
 
+/// A knn build first looks within each point's last cut-off (5% wider): whatever those
+/// cut-offs hold (the true ones, too small, too large, none), the lists are the same, and
+/// the true N nearest.
+#[test]
+fn knn_builds_do_not_depend_on_the_last_cut_offs() {
+    use sphlab::neighbors::cloud::CloudSearch;
+    for (k, cell_factor) in [(14, 1.0), (14, 1.26)] {
+        let pts = jittered_lattice(k, 0.07, 0.3, 5);
+        let v = 0.07_f32.powi(3);
+        let mut s = CloudSearch::new(settings(Method::Knn, 35, 0.0, cell_factor, true), v);
+        s.run(&pts);
+        let first = s.results();
+        check_knn_exact(&pts, 35, v, cell_factor);
+        let truth = s.cutoff.clone();
+        let guesses: [(&str, fn(f32) -> f32); 6] = [
+            ("the true cut-offs", |c| c),
+            ("a little small", |c| 0.97 * c),
+            ("half", |c| 0.5 * c),
+            ("a little large", |c| 1.04 * c),
+            ("far too large", |c| 100.0 * c),
+            ("none", |_| f32::NAN),
+        ];
+        for (what, guess) in guesses {
+            s.cutoff = truth.iter().map(|&c| guess(c)).collect();
+            s.run(&pts);
+            let again = s.results();
+            assert_eq!(
+                again.nearest, first.nearest,
+                "{what}, cell factor {cell_factor}"
+            );
+            assert_eq!(again.interactions, first.interactions, "{what}");
+            assert_eq!(
+                again.cutoff.iter().map(|c| c.to_bits()).collect::<Vec<_>>(),
+                first.cutoff.iter().map(|c| c.to_bits()).collect::<Vec<_>>(),
+                "{what}"
+            );
+        }
+    }
+}
+
 #[test]
 fn knn_reports_inexact_particles_and_exact_widens_them() {
     // A sparse cloud with small cells: many N-th neighbours lie beyond L.
