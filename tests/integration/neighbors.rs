@@ -161,7 +161,8 @@ fn knn_builds_do_not_depend_on_the_last_cut_offs() {
         let first = s.results();
         check_knn_exact(&pts, 35, v, cell_factor);
         let truth = s.cutoff.clone();
-        let guesses: [(&str, fn(f32) -> f32); 6] = [
+        type Guess = fn(f32) -> f32;
+        let guesses: [(&str, Guess); 6] = [
             ("the true cut-offs", |c| c),
             ("a little small", |c| 0.97 * c),
             ("half", |c| 0.5 * c),
