@@ -363,14 +363,14 @@ fn report(
                 p1.loops.to_string(),
                 format!("{:.2}", 1e3 * p1.step()),
                 format!("{:.2}", 1e3 * pn.step()),
-                format!("{:.2}", p1.step() / pn.step()),
-                format!("{:.2}", super::median(&paired)),
-                format!("{lo:.2}–{hi:.2}"),
+                ratio(p1.step() / pn.step()),
+                ratio(super::median(&paired)),
+                format!("{}–{}", ratio(lo), ratio(hi)),
             ];
             row.extend(
                 p1.phases
                     .iter()
-                    .map(|(ph, a)| format!("{:.2}", a / pn.phases[ph].max(1e-12))),
+                    .map(|(ph, a)| ratio(a / pn.phases[ph].max(1e-12))),
             );
             sp.row(row);
         }
@@ -462,4 +462,30 @@ fn report(
     );
     std::fs::write(out.join("memory.md"), mem_md).map_err(io)?;
     Ok(md)
+}
+
+/// A speed-up with two decimals, or three significant digits below 0.1: a tiny run's phase
+/// can be 0.004× as fast on two threads (a worker's wake-up), and "0.00" would read as no
+/// time at all.
+fn ratio(x: f64) -> String {
+    if x >= 0.1 || x <= 0.0 || !x.is_finite() {
+        format!("{x:.2}")
+    } else {
+        let d = (-x.log10().floor()) as usize + 2;
+        format!("{x:.d$}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ratio;
+
+    #[test]
+    fn small_speed_ups_keep_three_significant_digits() {
+        assert_eq!(ratio(1.934), "1.93");
+        assert_eq!(ratio(0.5), "0.50");
+        assert_eq!(ratio(0.0123), "0.0123");
+        assert_eq!(ratio(0.004), "0.00400");
+        assert_eq!(ratio(0.0), "0.00");
+    }
 }
