@@ -39,8 +39,11 @@ impl Solver {
         permute(&mut p.acc[..n], perm, &mut s.v3);
         permute(&mut p.rho[..n], perm, &mut s.f);
         permute(&mut p.drho[..n], perm, &mut s.f);
-        // The last cut-offs guide knn's next selection (`knn::select_nearest`).
-        permute(&mut p.cutoff[..n], perm, &mut s.f);
+        // The last cut-offs guide knn's next selection (`knn::select_nearest`); rcut's are
+        // all the same.
+        if self.search.settings.method != Method::Rcut {
+            permute(&mut p.cutoff[..n], perm, &mut s.f);
+        }
         permute(&mut p.id[..n], perm, &mut s.u);
         if self.geometry.tracks_exits() || !self.skips.exits_only_when_needed {
             permute(&mut p.exited[..n], perm, &mut s.b);
