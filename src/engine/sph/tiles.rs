@@ -1,7 +1,8 @@
 //! The pair passes over tiles of [`LANES`] partners, vectorised: each row's partners are
-//! gathered sixteen at a time into structure-of-arrays tiles, every lane's pair term is plain
-//! `f32` arithmetic (which the compiler turns into vector instructions across the lanes), and
-//! the terms are summed into sixteen lane accumulators that are added up once per row.
+//! gathered sixteen at a time into structure-of-arrays tiles (a last tile of at most [`HALF`]
+//! as a half tile, on half-width registers), every lane's pair term is plain `f32` arithmetic
+//! (which the compiler turns into vector instructions across the lanes), and the terms are
+//! summed into sixteen lane accumulators that are added up once per row.
 //!
 //! The same code is compiled three times and chosen at run time ([`PairLoops`]): for
 //! AVX-512, for AVX2 with FMA, and for the baseline instruction set (SSE2 on x86-64).
@@ -26,6 +27,12 @@ use serde::{Deserialize, Serialize};
 
 /// Partners per tile: one AVX-512 register of `f32`, two of AVX2.
 pub(crate) const LANES: usize = 16;
+
+/// Partners per half tile: a row's last tile when it holds no more than this many. Its
+/// lanes are those of a full tile's first half, so the sums are those of a full tile padded
+/// with zeros, at half the loads and arithmetic (knn's rows of about 35 partners end in a
+/// tile of two or three).
+pub(crate) const HALF: usize = 8;
 
 /// Which implementation of the pair loops runs (density, continuity and force passes).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -153,16 +160,97 @@ pub(crate) trait Gather {
     fn load_f32(src: &[f32]) -> [f32; LANES];
     /// The first `dst.len()` lanes (1 to 16) of `v` into `dst`.
     fn store_f32(dst: &mut [f32], v: &[f32; LANES]);
+    /// [`Gather::gather4x2`] of a half tile.
+    #[allow(clippy::type_complexity)]
+    fn gather4x2_half(
+        a: &[[f32; 4]],
+        b: &[[f32; 4]],
+        idx: &[u32; HALF],
+    ) -> ([[f32; HALF]; 4], [[f32; HALF]; 4]);
+    /// [`Gather::gather1`] of a half tile.
+    fn gather1_half(a: &[f32], idx: &[u32; HALF]) -> [f32; HALF];
+    /// [`Gather::load_u32`] of a half tile (1 to 8 entries).
+    fn load_u32_half(src: &[u32], fill: u32) -> [u32; HALF];
+    /// [`Gather::load_f32`] of a half tile (1 to 8 entries).
+    fn load_f32_half(src: &[f32]) -> [f32; HALF];
+    /// [`Gather::store_f32`] of a half tile (1 to 8 lanes).
+    fn store_f32_half(dst: &mut [f32], v: &[f32; HALF]);
 }
 
-/// Lane after lane (any CPU).
-pub(crate) struct Plain;
+/// The loads of a tile of `L` lanes ([`LANES`] or [`HALF`]), for code written once for both.
+pub(crate) trait Loads<const L: usize> {
+    #[allow(clippy::type_complexity)]
+    fn tile_gather4x2(
+        a: &[[f32; 4]],
+        b: &[[f32; 4]],
+        idx: &[u32; L],
+    ) -> ([[f32; L]; 4], [[f32; L]; 4]);
+    fn tile_gather1(a: &[f32], idx: &[u32; L]) -> [f32; L];
+    fn tile_load_u32(src: &[u32], fill: u32) -> [u32; L];
+    fn tile_load_f32(src: &[f32]) -> [f32; L];
+    fn tile_store_f32(dst: &mut [f32], v: &[f32; L]);
+}
 
-impl Gather for Plain {
+impl<G: Gather> Loads<LANES> for G {
     #[inline(always)]
-    fn gather4(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
-        let mut out = [[0.0; LANES]; 4];
-        for l in 0..LANES {
+    fn tile_gather4x2(
+        a: &[[f32; 4]],
+        b: &[[f32; 4]],
+        idx: &[u32; LANES],
+    ) -> ([[f32; LANES]; 4], [[f32; LANES]; 4]) {
+        <G as Gather>::gather4x2(a, b, idx)
+    }
+    #[inline(always)]
+    fn tile_gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
+        <G as Gather>::gather1(a, idx)
+    }
+    #[inline(always)]
+    fn tile_load_u32(src: &[u32], fill: u32) -> [u32; LANES] {
+        <G as Gather>::load_u32(src, fill)
+    }
+    #[inline(always)]
+    fn tile_load_f32(src: &[f32]) -> [f32; LANES] {
+        <G as Gather>::load_f32(src)
+    }
+    #[inline(always)]
+    fn tile_store_f32(dst: &mut [f32], v: &[f32; LANES]) {
+        <G as Gather>::store_f32(dst, v)
+    }
+}
+
+impl<G: Gather> Loads<HALF> for G {
+    #[inline(always)]
+    fn tile_gather4x2(
+        a: &[[f32; 4]],
+        b: &[[f32; 4]],
+        idx: &[u32; HALF],
+    ) -> ([[f32; HALF]; 4], [[f32; HALF]; 4]) {
+        G::gather4x2_half(a, b, idx)
+    }
+    #[inline(always)]
+    fn tile_gather1(a: &[f32], idx: &[u32; HALF]) -> [f32; HALF] {
+        G::gather1_half(a, idx)
+    }
+    #[inline(always)]
+    fn tile_load_u32(src: &[u32], fill: u32) -> [u32; HALF] {
+        G::load_u32_half(src, fill)
+    }
+    #[inline(always)]
+    fn tile_load_f32(src: &[f32]) -> [f32; HALF] {
+        G::load_f32_half(src)
+    }
+    #[inline(always)]
+    fn tile_store_f32(dst: &mut [f32], v: &[f32; HALF]) {
+        G::store_f32_half(dst, v)
+    }
+}
+
+/// Lane after lane, any width.
+mod plain {
+    #[inline(always)]
+    pub(super) fn gather4<const L: usize>(a: &[[f32; 4]], idx: &[u32; L]) -> [[f32; L]; 4] {
+        let mut out = [[0.0; L]; 4];
+        for l in 0..L {
             let p = a[idx[l] as usize];
             for c in 0..4 {
                 out[c][l] = p[c];
@@ -171,28 +259,78 @@ impl Gather for Plain {
         out
     }
     #[inline(always)]
-    fn gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
+    pub(super) fn gather1<const L: usize>(a: &[f32], idx: &[u32; L]) -> [f32; L] {
         std::array::from_fn(|l| a[idx[l] as usize])
     }
     // Fixed trip counts with selects: a loop to `src.len()` would become a call of memcpy.
     #[inline(always)]
-    fn load_u32(src: &[u32], fill: u32) -> [u32; LANES] {
+    pub(super) fn load_u32<const L: usize>(src: &[u32], fill: u32) -> [u32; L] {
         let last = src.len() - 1;
         std::array::from_fn(|l| if l <= last { src[l.min(last)] } else { fill })
     }
     #[inline(always)]
-    fn load_f32(src: &[f32]) -> [f32; LANES] {
+    pub(super) fn load_f32<const L: usize>(src: &[f32]) -> [f32; L] {
         let last = src.len() - 1;
         std::array::from_fn(|l| if l <= last { src[l.min(last)] } else { 0.0 })
     }
     #[inline(always)]
-    fn store_f32(dst: &mut [f32], v: &[f32; LANES]) {
+    pub(super) fn store_f32<const L: usize>(dst: &mut [f32], v: &[f32; L]) {
         let last = dst.len() - 1;
-        for l in 0..LANES {
+        for l in 0..L {
             if l <= last {
                 dst[l.min(last)] = v[l];
             }
         }
+    }
+}
+
+/// Lane after lane (any CPU).
+pub(crate) struct Plain;
+
+impl Gather for Plain {
+    #[inline(always)]
+    fn gather4(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
+        plain::gather4(a, idx)
+    }
+    #[inline(always)]
+    fn gather1(a: &[f32], idx: &[u32; LANES]) -> [f32; LANES] {
+        plain::gather1(a, idx)
+    }
+    #[inline(always)]
+    fn load_u32(src: &[u32], fill: u32) -> [u32; LANES] {
+        plain::load_u32(src, fill)
+    }
+    #[inline(always)]
+    fn load_f32(src: &[f32]) -> [f32; LANES] {
+        plain::load_f32(src)
+    }
+    #[inline(always)]
+    fn store_f32(dst: &mut [f32], v: &[f32; LANES]) {
+        plain::store_f32(dst, v)
+    }
+    #[inline(always)]
+    fn gather4x2_half(
+        a: &[[f32; 4]],
+        b: &[[f32; 4]],
+        idx: &[u32; HALF],
+    ) -> ([[f32; HALF]; 4], [[f32; HALF]; 4]) {
+        (plain::gather4(a, idx), plain::gather4(b, idx))
+    }
+    #[inline(always)]
+    fn gather1_half(a: &[f32], idx: &[u32; HALF]) -> [f32; HALF] {
+        plain::gather1(a, idx)
+    }
+    #[inline(always)]
+    fn load_u32_half(src: &[u32], fill: u32) -> [u32; HALF] {
+        plain::load_u32(src, fill)
+    }
+    #[inline(always)]
+    fn load_f32_half(src: &[f32]) -> [f32; HALF] {
+        plain::load_f32(src)
+    }
+    #[inline(always)]
+    fn store_f32_half(dst: &mut [f32], v: &[f32; HALF]) {
+        plain::store_f32(dst, v)
     }
 }
 
@@ -202,7 +340,7 @@ mod x86 {
     //! `unsafe` because it uses those instructions: call it only where the CPU has them. They
     //! are inlined (not `#[target_feature]` functions, which the compiler would not inline
     //! into a large caller) into `row_avx512` and `row_avx2`, which enable the features.
-    use super::{Gather, LANES};
+    use super::{Gather, HALF, LANES};
     use crate::simd::x86 as simd;
     use std::arch::x86_64::*;
 
@@ -251,7 +389,7 @@ mod x86 {
 
     #[cold]
     #[inline(never)]
-    fn out_of_bounds(idx: &[u32; LANES], len: usize) -> ! {
+    fn out_of_bounds(idx: &[u32], len: usize) -> ! {
         let max = idx.iter().fold(0, |m, &j| m.max(j));
         panic!("pair index {max} out of {len}");
     }
@@ -471,6 +609,143 @@ mod x86 {
         }
     }
 
+    /// [`check_256`] of a half tile.
+    #[inline(always)]
+    unsafe fn check_half(idx: &[u32; HALF], len: usize) {
+        if len == 0 || len > u32::MAX as usize {
+            out_of_bounds(idx, len);
+        }
+        // SAFETY: as in `check_512`.
+        let all = unsafe {
+            let lim = _mm256_set1_epi32((len - 1) as u32 as i32);
+            let v = _mm256_loadu_si256(idx.as_ptr() as *const _);
+            _mm256_movemask_epi8(_mm256_cmpeq_epi32(_mm256_max_epu32(v, lim), lim))
+        };
+        if all != -1 {
+            out_of_bounds(idx, len);
+        }
+    }
+
+    /// Eight 4-vectors of two fields by 128-bit loads and a transpose, after the bounds
+    /// check (both instruction sets).
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    unsafe fn gather4x2_half(
+        a: &[[f32; 4]],
+        b: &[[f32; 4]],
+        idx: &[u32; HALF],
+    ) -> ([[f32; HALF]; 4], [[f32; HALF]; 4]) {
+        // SAFETY: as the caller's.
+        unsafe { check_half(idx, a.len().min(b.len())) };
+        let (mut oa, mut ob) = ([[0.0_f32; HALF]; 4], [[0.0_f32; HALF]; 4]);
+        // SAFETY: as in `gather4_512`, for both fields.
+        unsafe {
+            let (ma, mb) = simd::load4x8x2(a.as_ptr(), b.as_ptr(), idx);
+            for c in 0..4 {
+                _mm256_storeu_ps(oa[c].as_mut_ptr(), ma[c]);
+                _mm256_storeu_ps(ob[c].as_mut_ptr(), mb[c]);
+            }
+        }
+        (oa, ob)
+    }
+
+    #[inline(always)]
+    unsafe fn gather1_half(a: &[f32], idx: &[u32; HALF]) -> [f32; HALF] {
+        // SAFETY: as the caller's.
+        unsafe { check_half(idx, a.len()) };
+        let mut out = [0.0_f32; HALF];
+        // SAFETY: as in `gather4_512`.
+        unsafe {
+            let j = _mm256_loadu_si256(idx.as_ptr() as *const _);
+            _mm256_storeu_ps(out.as_mut_ptr(), _mm256_i32gather_ps::<4>(a.as_ptr(), j));
+        }
+        out
+    }
+
+    /// The mask of the first `n` lanes (1 to 8) of a half tile.
+    #[inline(always)]
+    fn first_half(n: usize) -> u8 {
+        assert!((1..=HALF).contains(&n));
+        (u32::MAX >> (32 - n)) as u8
+    }
+
+    #[inline(always)]
+    unsafe fn load_u32_half_512(src: &[u32], fill: u32) -> [u32; HALF] {
+        let mut out = [0_u32; HALF];
+        // SAFETY: the mask covers the first `src.len()` lanes only; masked lanes are not read.
+        unsafe {
+            let v = _mm256_mask_loadu_epi32(
+                _mm256_set1_epi32(fill as i32),
+                first_half(src.len()),
+                src.as_ptr() as *const i32,
+            );
+            _mm256_storeu_si256(out.as_mut_ptr() as *mut _, v);
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn load_f32_half_512(src: &[f32]) -> [f32; HALF] {
+        let mut out = [0.0_f32; HALF];
+        // SAFETY: as in `load_u32_half_512`.
+        unsafe {
+            let v = _mm256_maskz_loadu_ps(first_half(src.len()), src.as_ptr());
+            _mm256_storeu_ps(out.as_mut_ptr(), v);
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn store_f32_half_512(dst: &mut [f32], v: &[f32; HALF]) {
+        // SAFETY: the mask covers the first `dst.len()` lanes only.
+        unsafe {
+            _mm256_mask_storeu_ps(
+                dst.as_mut_ptr(),
+                first_half(dst.len()),
+                _mm256_loadu_ps(v.as_ptr()),
+            )
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn load_u32_half_256(src: &[u32], fill: u32) -> [u32; HALF] {
+        let n = src.len();
+        assert!((1..=HALF).contains(&n));
+        let mut out = [0_u32; HALF];
+        // SAFETY: only the lanes below `n` are read (the mask).
+        unsafe {
+            let m = mask_256(n, 0);
+            let v = _mm256_maskload_epi32(src.as_ptr() as *const i32, m);
+            let v = _mm256_blendv_epi8(_mm256_set1_epi32(fill as i32), v, m);
+            _mm256_storeu_si256(out.as_mut_ptr() as *mut _, v);
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn load_f32_half_256(src: &[f32]) -> [f32; HALF] {
+        let n = src.len();
+        assert!((1..=HALF).contains(&n));
+        let mut out = [0.0_f32; HALF];
+        // SAFETY: as in `load_u32_half_256`.
+        unsafe {
+            let v = _mm256_maskload_ps(src.as_ptr(), mask_256(n, 0));
+            _mm256_storeu_ps(out.as_mut_ptr(), v);
+        }
+        out
+    }
+
+    #[inline(always)]
+    unsafe fn store_f32_half_256(dst: &mut [f32], v: &[f32; HALF]) {
+        let n = dst.len();
+        assert!((1..=HALF).contains(&n));
+        // SAFETY: only the lanes below `n` are written (the mask).
+        unsafe {
+            let x = _mm256_loadu_ps(v.as_ptr());
+            _mm256_maskstore_ps(dst.as_mut_ptr(), mask_256(n, 0), x);
+        }
+    }
+
     impl Gather for Avx512 {
         #[inline(always)]
         fn gather4(a: &[[f32; 4]], idx: &[u32; LANES]) -> [[f32; LANES]; 4] {
@@ -506,6 +781,35 @@ mod x86 {
         fn store_f32(dst: &mut [f32], v: &[f32; LANES]) {
             // SAFETY: as above.
             unsafe { store_f32_512(dst, v) }
+        }
+        #[inline(always)]
+        fn gather4x2_half(
+            a: &[[f32; 4]],
+            b: &[[f32; 4]],
+            idx: &[u32; HALF],
+        ) -> ([[f32; HALF]; 4], [[f32; HALF]; 4]) {
+            // SAFETY: as above.
+            unsafe { gather4x2_half(a, b, idx) }
+        }
+        #[inline(always)]
+        fn gather1_half(a: &[f32], idx: &[u32; HALF]) -> [f32; HALF] {
+            // SAFETY: as above.
+            unsafe { gather1_half(a, idx) }
+        }
+        #[inline(always)]
+        fn load_u32_half(src: &[u32], fill: u32) -> [u32; HALF] {
+            // SAFETY: as above.
+            unsafe { load_u32_half_512(src, fill) }
+        }
+        #[inline(always)]
+        fn load_f32_half(src: &[f32]) -> [f32; HALF] {
+            // SAFETY: as above.
+            unsafe { load_f32_half_512(src) }
+        }
+        #[inline(always)]
+        fn store_f32_half(dst: &mut [f32], v: &[f32; HALF]) {
+            // SAFETY: as above.
+            unsafe { store_f32_half_512(dst, v) }
         }
     }
 
@@ -543,6 +847,35 @@ mod x86 {
         fn store_f32(dst: &mut [f32], v: &[f32; LANES]) {
             // SAFETY: as above.
             unsafe { store_f32_256(dst, v) }
+        }
+        #[inline(always)]
+        fn gather4x2_half(
+            a: &[[f32; 4]],
+            b: &[[f32; 4]],
+            idx: &[u32; HALF],
+        ) -> ([[f32; HALF]; 4], [[f32; HALF]; 4]) {
+            // SAFETY: as above.
+            unsafe { gather4x2_half(a, b, idx) }
+        }
+        #[inline(always)]
+        fn gather1_half(a: &[f32], idx: &[u32; HALF]) -> [f32; HALF] {
+            // SAFETY: as above.
+            unsafe { gather1_half(a, idx) }
+        }
+        #[inline(always)]
+        fn load_u32_half(src: &[u32], fill: u32) -> [u32; HALF] {
+            // SAFETY: as above.
+            unsafe { load_u32_half_256(src, fill) }
+        }
+        #[inline(always)]
+        fn load_f32_half(src: &[f32]) -> [f32; HALF] {
+            // SAFETY: as above.
+            unsafe { load_f32_half_256(src) }
+        }
+        #[inline(always)]
+        fn store_f32_half(dst: &mut [f32], v: &[f32; HALF]) {
+            // SAFETY: as above.
+            unsafe { store_f32_half_256(dst, v) }
         }
     }
 }
@@ -605,32 +938,33 @@ impl Lanes4 for Vec3A {
     }
 }
 
-/// A tile of partners: their indices (padded with the row itself) and packed fields.
-struct Tile {
+/// A tile of `L` partners ([`LANES`], or [`HALF`] for a short last tile): their indices
+/// (padded with the row itself) and packed fields.
+struct Tile<const L: usize> {
     /// Partners in the tile (the rest is padding).
     n: usize,
-    idx: [u32; LANES],
-    x: [f32; LANES],
-    y: [f32; LANES],
-    z: [f32; LANES],
-    w: [f32; LANES],
+    idx: [u32; L],
+    x: [f32; L],
+    y: [f32; L],
+    z: [f32; L],
+    w: [f32; L],
     /// Second packed vector (velocity and, in the force pass, `p/ρ²`).
-    u: [f32; LANES],
-    v: [f32; LANES],
-    s: [f32; LANES],
-    q: [f32; LANES],
+    u: [f32; L],
+    v: [f32; L],
+    s: [f32; L],
+    q: [f32; L],
     /// Partners' cut-off radii (per-particle kernels only).
-    c: [f32; LANES],
+    c: [f32; L],
     /// Kernel gradient factors of the pair cache (zero in the padding).
-    g: [f32; LANES],
+    g: [f32; L],
 }
 
-impl Tile {
+impl<const L: usize> Tile<L> {
     /// Gather partners `js` of row `i`: `a[j]`, `b[j]`, the cut-off when `cut`, and the cached
     /// gradients `gs` when `cached`.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn gather<G: Gather, A: Lanes4, B: Lanes4>(
+    fn gather<G: Loads<L>, A: Lanes4, B: Lanes4>(
         i: usize,
         js: &[u32],
         a: &[A],
@@ -639,25 +973,25 @@ impl Tile {
         cut: bool,
         gs: &[f32],
         cached: bool,
-    ) -> Tile {
+    ) -> Self {
         let n = js.len();
-        let idx = G::load_u32(js, i as u32);
+        let idx = G::tile_load_u32(js, i as u32);
         // A full tile's gathers read the indices from the list itself: read out of the
         // register `idx` they would cost an extract per lane.
-        let at: &[u32; LANES] = match js.try_into() {
+        let at: &[u32; L] = match js.try_into() {
             Ok(full) => full,
             Err(_) => &idx,
         };
         let g = if cached {
-            G::load_f32(gs)
+            G::tile_load_f32(gs)
         } else {
-            [0.0; LANES]
+            [0.0; L]
         };
-        let ([x, y, z, w], [u, v, s, q]) = G::gather4x2(A::as_lanes(a), B::as_lanes(b), at);
+        let ([x, y, z, w], [u, v, s, q]) = G::tile_gather4x2(A::as_lanes(a), B::as_lanes(b), at);
         let c = if cut {
-            G::gather1(cutoff, at)
+            G::tile_gather1(cutoff, at)
         } else {
-            [0.0; LANES]
+            [0.0; L]
         };
         Tile {
             n,
@@ -702,33 +1036,51 @@ impl<P: PairKernel> Summation<'_, P> {
         gs: &mut [f32],
         acc: &mut [f32; LANES],
     ) {
-        let cutoff = self.support.cutoff;
         // Kept gradients (`gs` empty otherwise): one slice per tile.
         let mut gcs = gs.chunks_mut(LANES);
         for jc in js.chunks(LANES) {
             let gc = gcs.next().unwrap_or_default();
-            let t = Tile::gather::<G, _, _>(
-                i,
-                jc,
-                self.xr,
-                self.xr,
-                cutoff,
-                P::PER_PARTICLE,
-                gc,
-                false,
-            );
-            let mut g = [0.0_f32; LANES];
-            for l in 0..LANES {
-                let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
-                let r = ((rx * rx + ry * ry) + rz * rz).sqrt();
-                let (w, dw) = self.k.w_dw(r, ci, t.c[l]);
-                let live = l < t.n;
-                g[l] = if live && r > 0.0 { dw / r } else { 0.0 };
-                acc[l] += if live { w } else { 0.0 };
+            if jc.len() <= HALF {
+                self.tile::<G, HALF>(i, xi, ci, jc, gc, acc);
+            } else {
+                self.tile::<G, LANES>(i, xi, ci, jc, gc, acc);
             }
-            if P::KEEPS_GRADIENTS {
-                G::store_f32(gc, &g);
-            }
+        }
+    }
+
+    /// One tile of `L` lanes, summed into the first `L` accumulators.
+    #[inline(always)]
+    fn tile<G: Loads<L>, const L: usize>(
+        &self,
+        i: usize,
+        xi: Vec4,
+        ci: f32,
+        jc: &[u32],
+        gc: &mut [f32],
+        acc: &mut [f32; LANES],
+    ) {
+        let cutoff = self.support.cutoff;
+        let t = Tile::<L>::gather::<G, _, _>(
+            i,
+            jc,
+            self.xr,
+            self.xr,
+            cutoff,
+            P::PER_PARTICLE,
+            gc,
+            false,
+        );
+        let mut g = [0.0_f32; L];
+        for l in 0..L {
+            let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
+            let r = ((rx * rx + ry * ry) + rz * rz).sqrt();
+            let (w, dw) = self.k.w_dw(r, ci, t.c[l]);
+            let live = l < t.n;
+            g[l] = if live && r > 0.0 { dw / r } else { 0.0 };
+            acc[l] += if live { w } else { 0.0 };
+        }
+        if P::KEEPS_GRADIENTS {
+            G::tile_store_f32(gc, &g);
         }
     }
 }
@@ -776,45 +1128,66 @@ impl<P: PairKernel, D: Diffusion, const CACHED: bool> DensityRate<'_, P, D, CACH
         gs: &mut [f32],
         acc: &mut [f32; LANES],
     ) {
-        let c = &self.c;
-        let m = self.mass;
         // The gradients are read (`CACHED`), or evaluated and stored, only where the kernel
         // keeps them (`gs` is empty otherwise): one slice per tile.
-        let (read, store) = (CACHED && P::KEEPS_GRADIENTS, !CACHED && P::KEEPS_GRADIENTS);
         let mut gcs = gs.chunks_mut(LANES);
         for jc in js.chunks(LANES) {
             let gc = gcs.next().unwrap_or_default();
-            let t =
-                Tile::gather::<G, _, _>(i, jc, c.xr, c.vel, c.cutoff, P::PER_PARTICLE, gc, read);
-            let mut g = [0.0_f32; LANES];
-            for l in 0..LANES {
-                let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
-                let live = l < t.n;
-                let gij = if read {
-                    t.g[l]
-                } else {
-                    let r2 = (rx * rx + ry * ry) + rz * rz;
-                    let r = r2.sqrt();
-                    let gij = self.k.dw(r, ci, t.c[l]) / r;
-                    // Coincident points: no well-defined gradient.
-                    if live && r2 > 0.0 { gij } else { 0.0 }
-                };
-                g[l] = gij;
-                let dv = ((vi.x - t.u[l]) * rx + (vi.y - t.v[l]) * ry) + (vi.z - t.s[l]) * rz;
-                let mut term = m * dv * gij;
-                if DIFFUSE {
-                    let h = self.k.h(ci, || t.c[l]);
-                    let j = t.idx[l] as usize;
-                    let x_ji = [-rx, -ry, -rz];
-                    term += self
-                        .diffusion
-                        .term3(drow, i, j, xi.w, t.w[l], x_ji, gij, h, self.dc, m);
-                }
-                acc[l] += if live { term } else { 0.0 };
+            if jc.len() <= HALF {
+                self.tile::<G, HALF, DIFFUSE>(i, xi, vi, ci, drow, jc, gc, acc);
+            } else {
+                self.tile::<G, LANES, DIFFUSE>(i, xi, vi, ci, drow, jc, gc, acc);
             }
-            if store {
-                G::store_f32(gc, &g);
+        }
+    }
+
+    /// One tile of `L` lanes, summed into the first `L` accumulators.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn tile<G: Loads<L>, const L: usize, const DIFFUSE: bool>(
+        &self,
+        i: usize,
+        xi: Vec4,
+        vi: Vec3A,
+        ci: f32,
+        drow: D::Row,
+        jc: &[u32],
+        gc: &mut [f32],
+        acc: &mut [f32; LANES],
+    ) {
+        let c = &self.c;
+        let m = self.mass;
+        let (read, store) = (CACHED && P::KEEPS_GRADIENTS, !CACHED && P::KEEPS_GRADIENTS);
+        let t =
+            Tile::<L>::gather::<G, _, _>(i, jc, c.xr, c.vel, c.cutoff, P::PER_PARTICLE, gc, read);
+        let mut g = [0.0_f32; L];
+        for l in 0..L {
+            let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
+            let live = l < t.n;
+            let gij = if read {
+                t.g[l]
+            } else {
+                let r2 = (rx * rx + ry * ry) + rz * rz;
+                let r = r2.sqrt();
+                let gij = self.k.dw(r, ci, t.c[l]) / r;
+                // Coincident points: no well-defined gradient.
+                if live && r2 > 0.0 { gij } else { 0.0 }
+            };
+            g[l] = gij;
+            let dv = ((vi.x - t.u[l]) * rx + (vi.y - t.v[l]) * ry) + (vi.z - t.s[l]) * rz;
+            let mut term = m * dv * gij;
+            if DIFFUSE {
+                let h = self.k.h(ci, || t.c[l]);
+                let j = t.idx[l] as usize;
+                let x_ji = [-rx, -ry, -rz];
+                term += self
+                    .diffusion
+                    .term3(drow, i, j, xi.w, t.w[l], x_ji, gij, h, self.dc, m);
             }
+            acc[l] += if live { term } else { 0.0 };
+        }
+        if store {
+            G::tile_store_f32(gc, &g);
         }
     }
 }
@@ -885,66 +1258,85 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
         gs: &[f32],
         acc: &mut [[f32; LANES]; 3],
     ) {
+        let mut gcs = gs.chunks(LANES);
+        for jc in js.chunks(LANES) {
+            let gc = gcs.next().unwrap_or_default();
+            if jc.len() <= HALF {
+                self.tile::<G, HALF, MIRRORED, VISCOUS>(i, xi, vi, ci, jc, gc, acc);
+            } else {
+                self.tile::<G, LANES, MIRRORED, VISCOUS>(i, xi, vi, ci, jc, gc, acc);
+            }
+        }
+    }
+
+    /// One tile of `L` lanes, summed into the first `L` accumulators.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn tile<G: Loads<L>, const L: usize, const MIRRORED: bool, const VISCOUS: bool>(
+        &self,
+        i: usize,
+        xi: Vec4,
+        vi: Vec4,
+        ci: f32,
+        jc: &[u32],
+        gc: &[f32],
+        acc: &mut [[f32; LANES]; 3],
+    ) {
         let (m, rho0, c0, alpha, nu) = (self.mass, self.rho0, self.c0, self.alpha, self.nu);
         let (xr, vp) = (&self.packed.xr[..], &self.packed.vp[..]);
         let (rhoi, pi_term) = (xi.w, vi.w);
         let read = P::KEEPS_GRADIENTS;
-        let mut gcs = gs.chunks(LANES);
-        for jc in js.chunks(LANES) {
-            let gc = gcs.next().unwrap_or_default();
-            let t = Tile::gather::<G, _, _>(i, jc, xr, vp, self.cutoff, P::PER_PARTICLE, gc, read);
-            for l in 0..LANES {
-                let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
-                let r2 = (rx * rx + ry * ry) + rz * rz;
-                // Zero for coincident points and in the padding (the row itself); evaluated
-                // as the density pass did, so bitwise the factor it would have kept.
-                let gij = if read {
-                    t.g[l]
-                } else {
-                    let r = r2.sqrt();
-                    let gij = self.k.dw(r, ci, t.c[l]) / r;
-                    if r2 > 0.0 { gij } else { 0.0 }
-                };
-                let (gx, gy, gz) = (rx * gij, ry * gij, rz * gij);
-                let rhoj = t.w[l];
-                let (wx, wy, wz) = if MIRRORED {
-                    // Free slip: i's mirror image in the wall normal (see `pair_forces`).
-                    let s = 2.0 * ((vi.x * t.u[l] + vi.y * t.v[l]) + vi.z * t.s[l]);
-                    (t.u[l] * s, t.v[l] * s, t.s[l] * s)
-                } else {
-                    (vi.x - t.u[l], vi.y - t.v[l], vi.z - t.s[l])
-                };
-                let vr = (wx * rx + wy * ry) + wz * rz;
-                let h = self.k.h(ci, || t.c[l]);
-                let eps = 0.01 * h * h;
-                let coef = if RIEMANN {
-                    let pij = pi_term * rhoi * rhoi + t.q[l] * rhoj * rhoj;
-                    let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
-                    (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
-                } else {
-                    let mut coef = pi_term + t.q[l];
-                    if alpha > 0.0 {
-                        // One division: μ_ij = h·min(v·x, 0)/(r² + ε) over ρ̄_ij.
-                        let den = (r2 + eps) * (0.5 * (rhoi + rhoj));
-                        coef += -alpha * c0 * (h * vr.min(0.0)) / den;
-                    }
-                    coef
-                };
-                let f = m * coef;
-                let (mut fx, mut fy, mut fz) = (-(gx * f), -(gy * f), -(gz * f));
-                if VISCOUS {
-                    let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj)
-                        * ((rx * gx + ry * gy) + rz * gz)
-                        / (r2 + eps);
-                    fx += wx * s;
-                    fy += wy * s;
-                    fz += wz * s;
+        let t = Tile::<L>::gather::<G, _, _>(i, jc, xr, vp, self.cutoff, P::PER_PARTICLE, gc, read);
+        for l in 0..L {
+            let (rx, ry, rz) = (xi.x - t.x[l], xi.y - t.y[l], xi.z - t.z[l]);
+            let r2 = (rx * rx + ry * ry) + rz * rz;
+            // Zero for coincident points and in the padding (the row itself); evaluated
+            // as the density pass did, so bitwise the factor it would have kept.
+            let gij = if read {
+                t.g[l]
+            } else {
+                let r = r2.sqrt();
+                let gij = self.k.dw(r, ci, t.c[l]) / r;
+                if r2 > 0.0 { gij } else { 0.0 }
+            };
+            let (gx, gy, gz) = (rx * gij, ry * gij, rz * gij);
+            let rhoj = t.w[l];
+            let (wx, wy, wz) = if MIRRORED {
+                // Free slip: i's mirror image in the wall normal (see `pair_forces`).
+                let s = 2.0 * ((vi.x * t.u[l] + vi.y * t.v[l]) + vi.z * t.s[l]);
+                (t.u[l] * s, t.v[l] * s, t.s[l] * s)
+            } else {
+                (vi.x - t.u[l], vi.y - t.v[l], vi.z - t.s[l])
+            };
+            let vr = (wx * rx + wy * ry) + wz * rz;
+            let h = self.k.h(ci, || t.c[l]);
+            let eps = 0.01 * h * h;
+            let coef = if RIEMANN {
+                let pij = pi_term * rhoi * rhoi + t.q[l] * rhoj * rhoj;
+                let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
+                (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
+            } else {
+                let mut coef = pi_term + t.q[l];
+                if alpha > 0.0 {
+                    // One division: μ_ij = h·min(v·x, 0)/(r² + ε) over ρ̄_ij.
+                    let den = (r2 + eps) * (0.5 * (rhoi + rhoj));
+                    coef += -alpha * c0 * (h * vr.min(0.0)) / den;
                 }
-                let live = l < t.n;
-                acc[0][l] += if live { fx } else { 0.0 };
-                acc[1][l] += if live { fy } else { 0.0 };
-                acc[2][l] += if live { fz } else { 0.0 };
+                coef
+            };
+            let f = m * coef;
+            let (mut fx, mut fy, mut fz) = (-(gx * f), -(gy * f), -(gz * f));
+            if VISCOUS {
+                let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * ((rx * gx + ry * gy) + rz * gz)
+                    / (r2 + eps);
+                fx += wx * s;
+                fy += wy * s;
+                fz += wz * s;
             }
+            let live = l < t.n;
+            acc[0][l] += if live { fx } else { 0.0 };
+            acc[1][l] += if live { fy } else { 0.0 };
+            acc[2][l] += if live { fz } else { 0.0 };
         }
     }
 }
@@ -1016,7 +1408,35 @@ mod tests {
             assert_eq!(d1, d2, "n = {n}");
             assert_eq!(d1[0], -1.0);
             assert_eq!(d1[n + 1], -1.0);
+            if n <= HALF {
+                same_half_as_plain::<G>(&a, &flat, js);
+            }
         }
+    }
+
+    /// The half tile's loads equal the lane-by-lane ones (1 to 8 entries).
+    fn same_half_as_plain<G: Gather>(a: &[[f32; 4]], flat: &[f32], js: &[u32]) {
+        let n = js.len();
+        let idx = G::load_u32_half(js, 7);
+        assert_eq!(idx, Plain::load_u32_half(js, 7), "n = {n}");
+        assert_eq!(&idx[..n], js);
+        assert!(idx[n..].iter().all(|&j| j == 7));
+        let b: Vec<[f32; 4]> = a.iter().map(|p| p.map(|c| -c)).collect();
+        assert_eq!(
+            G::gather4x2_half(a, &b, &idx),
+            Plain::gather4x2_half(a, &b, &idx),
+            "n = {n}"
+        );
+        assert_eq!(G::gather1_half(flat, &idx), Plain::gather1_half(flat, &idx));
+        let src = &flat[3..3 + n];
+        assert_eq!(G::load_f32_half(src), Plain::load_f32_half(src), "n = {n}");
+        assert!(G::load_f32_half(src)[n..].iter().all(|&x| x == 0.0));
+        let v: [f32; HALF] = std::array::from_fn(|l| l as f32 + 1.0);
+        let (mut d1, mut d2) = (vec![-1.0; n + 2], vec![-1.0; n + 2]);
+        G::store_f32_half(&mut d1[1..1 + n], &v);
+        Plain::store_f32_half(&mut d2[1..1 + n], &v);
+        assert_eq!(d1, d2, "n = {n}");
+        assert_eq!((d1[0], d1[n + 1]), (-1.0, -1.0));
     }
 
     /// Run the check `$f::<G>` for every `Gather` this CPU has, each with its instruction
@@ -1065,6 +1485,14 @@ mod tests {
                 assert_eq!(g42, refused, "lane {lane}, index {bad}");
                 let g1 = std::panic::catch_unwind(|| G::gather1(&flat, &idx)).is_err();
                 assert_eq!((g4, g1), (refused, refused), "lane {lane}, index {bad}");
+                if lane < HALF {
+                    let mut half = [3_u32; HALF];
+                    half[lane] = bad;
+                    let h42 = std::panic::catch_unwind(|| G::gather4x2_half(&a, &a, &half));
+                    let h1 = std::panic::catch_unwind(|| G::gather1_half(&flat, &half));
+                    assert_eq!(h42.is_err(), refused, "half, lane {lane}, index {bad}");
+                    assert_eq!(h1.is_err(), refused, "half, lane {lane}, index {bad}");
+                }
             }
         }
     }
