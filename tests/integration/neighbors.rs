@@ -171,8 +171,8 @@ fn knn_builds_do_not_depend_on_the_last_cut_offs() {
             ("none", |_| f32::NAN),
         ];
         for (what, guess) in guesses {
-            s.cutoff = truth.iter().map(|&c| guess(c)).collect();
-            s.run(&pts);
+            let planted: Vec<f32> = truth.iter().map(|&c| guess(c)).collect();
+            s.run_guessed(&pts, &planted);
             let again = s.results();
             assert_eq!(
                 again.nearest, first.nearest,

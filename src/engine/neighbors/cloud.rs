@@ -49,6 +49,16 @@ impl CloudSearch {
         self.search.find(&self.sorted, layout, &mut self.cutoff);
     }
 
+    /// [`Self::run`] with `guess` (one per point, in the cell order of the last run of the
+    /// same points) as the knn build's last cut-offs, as the solver's previous step gives
+    /// them: the lists are the same whatever the guess, which the tests check.
+    pub fn run_guessed(&mut self, points: &[Vec3A], guess: &[f32]) {
+        let layout = self.prepare(points);
+        assert_eq!(guess.len(), points.len(), "one guess per point");
+        self.cutoff.copy_from_slice(guess);
+        self.search.find(&self.sorted, layout, &mut self.cutoff);
+    }
+
     /// knn only: build the grid and select the N−1 nearest of every point
     /// (`self.search.directed`, in cell order), without the symmetric interaction lists the
     /// SPH needs: the task of a plain kNN library.
@@ -74,6 +84,11 @@ impl CloudSearch {
         self.sorted.clear();
         self.sorted
             .extend(self.perm.iter().map(|&k| points[k as usize]));
+        // Each cloud starts cold: a knn build would take a row's last cut-off as its first
+        // guess, and the last cloud's cut-offs in cell order would warm-start a repeated
+        // query of the same points (as a benchmark's iterations are) that no other library
+        // gets. Zero skips the guess.
+        self.cutoff.clear();
         self.cutoff.resize(points.len(), 0.0);
         Layout {
             n_dynamic: points.len(),
