@@ -69,7 +69,10 @@ pub const COURANT: Param = Param {
 
 /// When the second half kick of u takes its rate.
 pub const ENERGY_UPDATE: Param = Param {
-    default: Fallback::Choice("predicted"),
+    // `corrected` by default: 3·10⁻⁴ of the total energy over 1,000 inviscid steps at the
+    // Courant-0.3 step against 5–10% for `predicted` (tests/integration/gas.rs), for one more
+    // pair pass per step.
+    default: Fallback::Choice("corrected"),
     range: Range::Choice(&[
         Choice {
             name: "predicted",
@@ -130,7 +133,7 @@ impl Default for GasParams {
             courant: default_of(&COURANT),
             kernel: KernelKind::Cubic,
             fixed_dt: None,
-            corrected_energy: false,
+            corrected_energy: matches!(ENERGY_UPDATE.default, Fallback::Choice("corrected")),
         }
     }
 }
