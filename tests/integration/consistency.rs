@@ -143,13 +143,15 @@ fn the_initial_state_is_rebuilt_after_a_parameter_change() {
     }
 }
 
-/// Free-slip walls exert no tangential drag, no-slip walls do: water sliding along the floor
-/// of a long tank (no gravity along x) keeps the speed of its bottom layer with free slip and
-/// loses it with no slip. Measured at t = 0.05 s: the bottom layer's mean x-velocity over the
-/// bulk's is ≈ 1.00 (free) and ≈ 0.8 (no slip, α = 0.02); tolerances 0.98 and 0.95.
+/// Free-slip walls exert no tangential drag, no-slip walls do through the laminar viscosity, and
+/// only through it: water sliding along the floor of a long tank (no gravity along x) keeps the
+/// speed of its bottom layer with free slip, and with no slip when ν = 0 (the artificial
+/// viscosity sees only the approach along the wall's normal), and loses it with no slip and
+/// ν = 10⁻⁴ m²/s. The bottom layer's mean x-velocity over the bulk's at t = 0.05 s: tolerances
+/// 0.98 and 0.95 (measured in the test's output).
 #[test]
 fn free_slip_walls_do_not_drag_and_no_slip_walls_do() {
-    let ratio = |slip: &str| {
+    let ratio = |slip: &str, nu: &str| {
         let s = load(
             "scenarios/hydrostatic.toml",
             &[
@@ -159,7 +161,7 @@ fn free_slip_walls_do_not_drag_and_no_slip_walls_do() {
                 "blocks.0.max=[0.4,0.1,0.06]".into(),
                 "fluid.velocity=[0.5,0.0,0.0]".into(),
                 "fluid.alpha=0.02".into(),
-                "fluid.viscosity=1e-4".into(),
+                format!("fluid.viscosity={nu}"),
                 format!("tank.slip=\"{slip}\""),
                 "probes=[]".into(),
             ],
@@ -184,9 +186,16 @@ fn free_slip_walls_do_not_drag_and_no_slip_walls_do() {
         }
         (bottom / nb as f64) / (bulk / nk as f64)
     };
-    let (free, no_slip) = (ratio("free"), ratio("no_slip"));
-    eprintln!("bottom/bulk x-velocity: free {free:.3}, no slip {no_slip:.3}");
+    let (free, no_slip) = (ratio("free", "1e-4"), ratio("no_slip", "1e-4"));
+    let inviscid = ratio("no_slip", "0");
+    eprintln!(
+        "bottom/bulk x-velocity: free {free:.3}, no slip {no_slip:.3}, no slip with nu = 0 {inviscid:.3}"
+    );
     assert!(free > 0.98, "free slip dragged the bottom layer: {free}");
+    assert!(
+        inviscid > 0.98,
+        "no slip without viscosity dragged the bottom layer: {inviscid}"
+    );
     assert!(
         no_slip < 0.95,
         "no slip did not drag the bottom layer: {no_slip}"
@@ -231,35 +240,46 @@ fn still_tank_with(sets: &[String], end: f64) -> (Vec<f64>, f64, f64) {
 }
 
 /// The Riemann scheme of Zhang, Hu & Adams 2017 keeps the still tank at rest: the floor
-/// pressure within a band of ρ0·g·d from t = 1 s to 2 s, both methods, with its pressure jump
-/// (walls included through their extrapolated pressure) as the only density dissipation.
+/// pressure's largest deviation from ρ0·g·d from t = 1 s to 2 s within 1.5%, and its mean within
+/// 1%, both methods, with its pressure jump (walls included through their extrapolated
+/// pressure, the hydrostatic part taken out) as the only density dissipation. With the
+/// hydrostatic part in the jump it rang at 4.48% (rcut) and 4.13% (knn).
 #[test]
 fn the_riemann_scheme_keeps_the_still_tank_at_rest() {
+    let want = 1000.0 * 9.81 * 0.1;
     for method in ["rcut", "knn"] {
-        let (_, early, settled) = still_tank_with(
-            &[
-                format!("neighbors.method=\"{method}\""),
-                "sph.scheme=\"zhang2017\"".to_string(),
-                "neighbors.skin=0".to_string(),
-            ],
-            2.0,
-        );
+        let sets = [
+            format!("neighbors.method=\"{method}\""),
+            "sph.scheme=\"zhang2017\"".to_string(),
+            "neighbors.skin=0".to_string(),
+        ];
+        let (p, early, settled) = still_tank_with(&sets, 2.0);
+        // The samples are every 0.01 s from 0: those of 1–2 s are the second half.
+        let late = &p[p.len() / 2..];
+        let mean = late.iter().sum::<f64>() / late.len() as f64;
+        let mean_err = (mean / want - 1.0).abs();
         eprintln!(
-            "{method} zhang2017: floor pressure within {:.2}% from 1 s on ({:.2}% before)",
+            "{method} zhang2017: floor pressure within {:.2}% from 1 s on ({:.2}% before), mean {:.2}% off",
             100.0 * settled,
-            100.0 * early
+            100.0 * early,
+            100.0 * mean_err
         );
         assert!(
             settled < RIEMANN_REST_BAND,
             "{method} zhang2017: floor pressure {:.2}% off after 1 s",
             100.0 * settled
         );
+        assert!(
+            mean_err < 0.01,
+            "{method} zhang2017: mean floor pressure {:.2}% off after 1 s",
+            100.0 * mean_err
+        );
     }
 }
 
-/// The band of [`the_riemann_scheme_keeps_the_still_tank_at_rest`]: 4.48% (rcut) and 4.13% (knn)
-/// measured over 1–2 s, against 0.78% and 1.21% with the default δ-SPH scheme (Fourtakas).
-const RIEMANN_REST_BAND: f64 = 0.06;
+/// The band of [`the_riemann_scheme_keeps_the_still_tank_at_rest`], the validation matrix's
+/// goal (the default δ-SPH scheme: 0.78% rcut, 1.21% knn).
+const RIEMANN_REST_BAND: f64 = 0.015;
 
 /// The still tank keeps its floor pressure at ρ0·g·d = 981 Pa for 3 s at the coarse
 /// dx = 1 cm (10 particles deep), both methods, after the start-up transient (t ≥ 1 s; the

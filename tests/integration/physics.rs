@@ -433,3 +433,43 @@ fn free_slip_walls_do_not_leak_on_the_dam_break() {
         }
     }
 }
+
+/// The largest kinetic energy of the coarse dam break (a/8) to 0.3 s with `sets`.
+fn largest_kinetic_energy(sets: &[&str]) -> f64 {
+    let mut all = vec!["spacing=0.0071438"];
+    all.extend_from_slice(sets);
+    let s = load("scenarios/dam_break.toml", &all);
+    let mut solver = Solver::new(s.setup());
+    let (o, series) = run(&mut solver, End::Time(0.3), 0.002);
+    assert!(o.completed, "{sets:?}: {o:?}");
+    assert_eq!(solver.escaped, 0, "{sets:?}: leaked");
+    series
+        .get("kinetic_energy")
+        .expect("the kinetic energy is sampled")
+        .iter()
+        .copied()
+        .fold(0.0, f64::max)
+}
+
+/// The Riemann scheme with no-slip walls does not brake the dam break: its largest kinetic
+/// energy is within 10% of the default δ-SPH scheme's (rcut and knn, a/8, to 0.3 s). With the
+/// wall pairs' velocity jump taken along e_ij with the no-slip wall velocity, a particle
+/// sliding along the floor saw an approaching partner in every oblique pair and the limiter
+/// turned the slip into a pressure jump: 37% less (rcut, 0.0665 J against 0.1060 J).
+#[test]
+fn the_riemann_scheme_with_no_slip_walls_does_not_brake_the_dam_break() {
+    for method in ["rcut", "knn"] {
+        let m = format!("neighbors.method=\"{method}\"");
+        let delta = largest_kinetic_energy(&[&m, "tank.slip=\"no_slip\""]);
+        let riemann = largest_kinetic_energy(&[
+            &m,
+            "tank.slip=\"no_slip\"",
+            "sph.scheme=\"zhang2017\"",
+        ]);
+        eprintln!("{method}: largest kinetic energy {delta:.4} J (delta_sph), {riemann:.4} J (zhang2017)");
+        assert!(
+            (riemann / delta - 1.0).abs() < 0.10,
+            "{method}: zhang2017 with no-slip walls {riemann:.4} J against delta_sph {delta:.4} J"
+        );
+    }
+}

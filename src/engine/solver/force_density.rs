@@ -99,13 +99,18 @@ impl Solver {
             );
             let fields = fields(p);
             boundary::wall_pressure(k, params, fields, &search.wall_lists, walls, &mut s.walls);
+            // Laminar viscosity at no-slip walls reads each wall's velocity `2v_wall − ṽ`.
+            let wall_vel = params.slip == Slip::NoSlip && params.viscosity > 0.0;
+            if wall_vel {
+                s.wall_vel.resize(p.pos.len(), Vec3A::ZERO);
+            }
             {
-                let free_slip = params.slip == Slip::Free;
                 let off = p.n_fluid;
                 let pressure = par::DisjointSlots::new(&mut p.pressure);
                 let rho = par::DisjointSlots::new(&mut p.rho);
                 let xr = par::DisjointSlots::new(&mut s.packed.xr);
                 let vp = par::DisjointSlots::new(&mut s.packed.vp);
+                let vel = par::DisjointSlots::new(&mut s.wall_vel);
                 walls
                     .par_iter()
                     .zip(s.walls.par_iter())
@@ -113,20 +118,19 @@ impl Solver {
                     .for_each(|(&w, ws)| {
                         let (pw, rw) = (ws.pressure, ws.density);
                         let w = w as usize;
-                        // Free slip: the artificial viscosity mirrors the fluid velocity in
-                        // the normal of the wall's surface (the tank's or an obstacle's).
-                        let v = if free_slip {
-                            p.wall_normal[w - off]
-                        } else {
-                            ws.velocity
-                        };
+                        // The dissipative terms mirror the fluid velocity in the normal of
+                        // the wall's surface (the tank's or an obstacle's).
+                        let n = p.wall_normal[w - off];
                         // SAFETY: the wall rows are distinct, and the fluid's slots
                         // (below them) are not touched here.
                         unsafe {
                             pressure.set(w, pw);
                             rho.set(w, rw);
                             xr.set(w, p.pos[w].extend(rw));
-                            vp.set(w, v.extend(pw / (rw * rw)));
+                            vp.set(w, n.extend(pw / (rw * rw)));
+                            if wall_vel {
+                                vel.set(w, ws.velocity);
+                            }
                         }
                     });
             }
@@ -140,6 +144,7 @@ impl Solver {
                     lists,
                 },
                 &s.cache,
+                &s.wall_vel,
                 &mut p.acc[..n],
                 &mut s.bounds,
             )

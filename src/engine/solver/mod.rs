@@ -82,6 +82,10 @@ struct Scratch {
     omega: Vec<f32>,
     /// knn_smooth: the symmetrised summation density, a by-product of filling `cache`.
     rho_sym: Vec<f32>,
+    /// No-slip walls with laminar viscosity: each wall particle's velocity `2v_wall − ṽ`,
+    /// indexed like the particles (remade by every force pass, so not checkpointed).
+    #[serde(skip)]
+    wall_vel: Vec<Vec3A>,
 }
 
 /// A weakly compressible SPH solver with a switchable neighbour search.

@@ -5,7 +5,7 @@
 //! inverse equation of state. The resulting pressure force keeps fluid out of the walls
 //! and gives the right hydrostatic pressure at the wall.
 //!
-//! For no-slip walls the same pass extrapolates the velocity the viscous terms see,
+//! For no-slip walls with laminar viscosity the same pass extrapolates the velocity it sees,
 //! `v_w = 2·v_wall − Σ v_f W_wf / Σ W_wf` (Adami, Hu & Adams 2012; the walls are at rest).
 use serde::{Deserialize, Serialize};
 
@@ -22,7 +22,7 @@ pub(crate) struct WallState {
     pub pressure: f32,
     /// Density from the equation of state at the unclamped extrapolated pressure (kg/m³).
     pub density: f32,
-    /// Velocity seen by the viscous terms (zero for free-slip walls).
+    /// Velocity seen by the laminar viscosity (zero for free-slip walls and with ν = 0).
     pub velocity: Vec3A,
 }
 
@@ -39,7 +39,7 @@ pub(crate) fn wall_pressure<P: PairKernel>(
 ) {
     let b = p.stiffness();
     let g = p.gravity;
-    let no_slip = p.slip == Slip::NoSlip;
+    let no_slip = p.slip == Slip::NoSlip && p.viscosity > 0.0;
     out.resize(
         rows.len(),
         WallState {
@@ -104,7 +104,7 @@ mod tests {
             rho0: 1000.0,
             speed_of_sound: 20.0,
             alpha: 0.02,
-            viscosity: 0.0,
+            viscosity: 1.0e-6, // the no-slip velocity is extrapolated for the laminar term only
             gravity: Vec3A::new(0.0, 0.0, -9.81),
             kernel: Default::default(),
             density: Default::default(),

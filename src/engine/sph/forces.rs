@@ -413,6 +413,7 @@ pub(crate) fn continuity_rate<P: PairKernel>(
             rho0: p.rho0,
             stiffness: p.stiffness(),
             inv_impedance: 1.0 / (p.rho0 * p.speed_of_sound),
+            gravity: p.gravity,
         };
         return rate(loops, k, form, p, c, cache, drho, cached);
     }
@@ -538,10 +539,18 @@ pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
 }
 
 /// Accelerations of the fluid rows `0..acc.len()`: symmetric pressure gradient, Monaghan
-/// artificial viscosity, laminar viscosity (with wall partners only for no-slip walls; at
-/// free-slip walls the artificial viscosity sees only the normal approach) and gravity, from the packed fields and the
-/// kernel gradients of `cache`. Returns the bounds that set the next time step. `bounds`
-/// is per-chunk scratch kept by the caller.
+/// artificial viscosity (or the Riemann solver's pressure jump), laminar viscosity and
+/// gravity, from the packed fields and the kernel gradients of `cache`. Returns the bounds
+/// that set the next time step. `bounds` is per-chunk scratch kept by the caller.
+///
+/// A wall partner's `vp` holds its inward unit normal n (and `p/ρ²`): the dissipative terms
+/// see it move as i's mirror image in n, so only the approach along n is relative, whatever
+/// the slip condition (a numerical dissipation has no business braking a flow along a wall).
+/// With the Riemann scheme the wall's pressure jump is taken along n with the wall's velocity,
+/// `ΔU = 2(v_i − v_wall)·n`, and acts along n, as SPHinXsys solves its wall contacts. A fluid–
+/// wall pair pushes, never pulls (its pressure sum is taken at no less than zero): a wall has
+/// no adhesion, and a particle in tension next to one would otherwise be drawn into it. No slip
+/// acts through the laminar viscosity alone, [`wall_viscosity`] with `wall_vel`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn fluid_forces<P: PairKernel>(
     loops: PairLoops,
@@ -550,17 +559,92 @@ pub(crate) fn fluid_forces<P: PairKernel>(
     packed: &Packed,
     support: Support<'_>,
     cache: &PairCache,
+    wall_vel: &[Vec3A],
     acc: &mut [Vec3A],
     bounds: &mut Vec<StepBounds>,
 ) -> StepBounds {
-    match p.scheme {
+    let b = match p.scheme {
         Scheme::DeltaSph => {
             pair_forces::<P, false>(loops, k, p, packed, support, cache, acc, bounds)
         }
         Scheme::Zhang2017 => {
             pair_forces::<P, true>(loops, k, p, packed, support, cache, acc, bounds)
         }
+    };
+    if p.slip == Slip::NoSlip && p.viscosity > 0.0 {
+        wall_viscosity(k, p, packed, support, cache, wall_vel, acc);
     }
+    b
+}
+
+/// The Riemann solver's wall term of a fluid–wall pair (SPHinXsys' `Contact<Wall>`): the
+/// pressure sum `p_i + p_w` (at no less than zero) along `∇_i W_ij`, and the pressure jump of
+/// the approach along the wall's inward normal n, `ΔU = −2 v_i·n` (walls at rest), along n
+/// with the gradient's magnitude. Returns `(f_p, f_d)`: the acceleration is
+/// `−∇_i W_ij·f_p − n·f_d`. `sn = 2 v_i·n`, `rg = r_ij·g_ij = dW/dr`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn riemann_wall(
+    m: f32,
+    pij: f32,
+    sn: f32,
+    rhoi: f32,
+    rhoj: f32,
+    rg: f32,
+    rho0: f32,
+    c0: f32,
+) -> (f32, f32) {
+    let inv = m / (rhoi * rhoj);
+    let jump = super::zhang2017::pressure_jump(-sn, rho0, c0);
+    (pij.max(0.0) * inv, jump * inv * rg)
+}
+
+/// No-slip walls with laminar viscosity: Morris et al.'s term for each fluid–wall pair with the
+/// wall velocity `wall_vel[j]` (indexed like the particles) of Adami et al. (`2v_wall − ṽ`), which makes the fluid
+/// velocity vanish at the wall face. One code for every [`PairLoops`]: wall pairs are few.
+fn wall_viscosity<P: PairKernel>(
+    k: P,
+    p: &SphParams,
+    packed: &Packed,
+    support: Support<'_>,
+    cache: &PairCache,
+    wall_vel: &[Vec3A],
+    acc: &mut [Vec3A],
+) {
+    let Support { cutoff, lists } = support;
+    let (xr, vp) = (&packed.xr, &packed.vp);
+    let (m, nu) = (p.mass, p.viscosity);
+    let cached = cache.holds(lists) && !cache.walls.is_empty();
+    acc.par_iter_mut()
+        .enumerate()
+        .with_min_len(256)
+        .for_each(|(i, a)| {
+            let (xa, ci) = (xr[i], cutoff[i]);
+            let (xi, rhoi, vi) = (xyz(xa), xa.w, xyz(vp[i]));
+            let start = lists.walls.offsets()[i] as usize;
+            let mut sum = Vec3A::ZERO;
+            for (n, &j) in lists.walls.row(i).iter().enumerate() {
+                let j = j as usize;
+                let xb = xr[j];
+                let rij = xi - xyz(xb);
+                let r2 = rij.length_squared();
+                if r2 <= 0.0 {
+                    continue;
+                }
+                let gij = if cached {
+                    cache.walls[start + n]
+                } else {
+                    let r = r2.sqrt();
+                    k.dw(r, ci, cutoff[j]) / r
+                };
+                let rhoj = xb.w;
+                let h = k.h(ci, || cutoff[j]);
+                let eps = 0.01 * h * h;
+                let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * (r2 * gij) / (r2 + eps);
+                sum += (vi - wall_vel[j]) * s;
+            }
+            *a += sum;
+        });
 }
 
 /// [`fluid_forces`] with the pair pressure of δ-SPH (`p_i/ρ_i² + p_j/ρ_j²` and the artificial
@@ -587,9 +671,6 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
     let alpha = p.alpha;
     let nu = p.viscosity;
     let g = p.gravity;
-    // What a wall partner's `vp` holds: its extrapolated velocity (no slip) or its inward
-    // unit normal (free slip), see `Slip`.
-    let free_slip = p.slip == Slip::Free;
     let (xr, vp) = (&packed.xr, &packed.vp);
     let tiled = tiles::Forces::<P, RIEMANN> {
         k,
@@ -598,7 +679,6 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
         c0,
         alpha,
         nu,
-        free_slip,
         packed,
         cutoff,
         lists,
@@ -614,7 +694,6 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
             (lists.fluid, &cache.fluid[..], false),
             (lists.walls, &cache.walls[..], true),
         ] {
-            let mirrored = wall && free_slip;
             let start = list.offsets()[i] as usize;
             let row = list.row(i);
             for (&j, &gij) in row.iter().zip(&gs[start..start + row.len()]) {
@@ -624,17 +703,19 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
                 let r2 = rij.length_squared();
                 let grad = rij * gij; // zero for coincident points
                 let rhoj = xb.w;
-                // Free slip: the wall particle moves as i's mirror image, so only the
+                // A wall particle moves as i's mirror image in its normal n: only the
                 // normal part of i's velocity is relative (no tangential drag).
-                let vij = if mirrored {
-                    let n = xyz(vb);
-                    n * (2.0 * vi.dot(n))
-                } else {
-                    vi - xyz(vb)
-                };
+                let sn = if wall { 2.0 * vi.dot(xyz(vb)) } else { 0.0 };
+                let vij = if wall { xyz(vb) * sn } else { vi - xyz(vb) };
                 let vr = vij.dot(rij);
                 let h = k.h(ci, || cutoff[j]);
                 let eps = 0.01 * h * h;
+                if RIEMANN && wall {
+                    let pij = pi_term * rhoi * rhoi + vb.w * rhoj * rhoj;
+                    let (fp, fd) = riemann_wall(m, pij, sn, rhoi, rhoj, r2.sqrt() * gij, rho0, c0);
+                    a -= grad * fp + xyz(vb) * fd;
+                    continue;
+                }
                 let coef = if RIEMANN {
                     // 2P*/(ρ_i ρ_j): p = (p/ρ²)·ρ² from the packed fields; the
                     // pair approaches when U_L − U_R = −v_ij·x_ij/r > 0.
@@ -642,8 +723,12 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
                     let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
                     (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
                 } else {
-                    // Symmetric pressure gradient (conserves momentum pairwise).
+                    // Symmetric pressure gradient (conserves momentum pairwise); a wall
+                    // pushes, never pulls.
                     let mut coef = pi_term + vb.w;
+                    if wall {
+                        coef = coef.max(0.0);
+                    }
                     // Monaghan artificial viscosity, acting only on approaching
                     // pairs (min instead of a branch: the sign of vr is
                     // unpredictable).
@@ -655,8 +740,8 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
                     coef
                 };
                 a -= grad * (m * coef);
-                // Laminar viscosity (Morris et al. 1997).
-                if nu > 0.0 && !mirrored {
+                // Laminar viscosity (Morris et al. 1997); walls: `wall_viscosity`.
+                if nu > 0.0 && !wall {
                     let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * rij.dot(grad) / (r2 + eps);
                     a += vij * s;
                 }

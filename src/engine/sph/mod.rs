@@ -75,20 +75,20 @@ impl DensityUpdate {
     }
 }
 
-/// The wall condition of the viscous terms (`tank.slip`).
+/// The wall condition of the laminar viscosity (`tank.slip`). The numerical dissipation (the
+/// artificial viscosity, the Riemann solver's jump) sees each wall particle move as the fluid
+/// particle's mirror image in the wall's inward normal n, `v_w = v_i − 2(v_i·n)n`, whatever
+/// the condition: it damps only the approach along n and never brakes a flow along a wall.
+/// With ν = 0 there is no tangential stress, and both conditions give the same flow.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Slip {
-    /// Free slip: walls exert no tangential drag. The laminar term has no fluid–wall pairs;
-    /// the artificial viscosity sees each wall particle moving as the mirror image of the
-    /// fluid particle, `v_w = v_i − 2(v_i·n)n` (n the wall's inward normal), so it damps only
-    /// the approach along the normal.
+    /// Free slip: the laminar term has no fluid–wall pairs.
     Free,
-    /// No slip: the viscous terms see each wall particle moving with the velocity
+    /// No slip: the laminar term sees each wall particle moving with the velocity
     /// `2·v_wall − ṽ`, ṽ the Shepard average of its fluid neighbours' velocities (Adami, Hu &
-    /// Adams 2012), which makes the fluid velocity vanish at the wall face. The default: with
-    /// free slip one particle of 8,192 creeps through the back wall of the dam break at a/16
-    /// (knn, δ-SPH scheme, 1 s).
+    /// Adams 2012), which makes the fluid velocity vanish at the wall face. The default: the
+    /// physical condition of a viscous fluid.
     #[default]
     NoSlip,
 }

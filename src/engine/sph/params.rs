@@ -227,7 +227,7 @@ pub const SLIP: Param = Param {
     ..param(
         "tank.slip",
         "walls",
-        "Wall condition of the viscous terms: `no_slip` (Adami's extrapolated wall velocity) or `free` (only the normal approach is damped).",
+        "Wall condition of the laminar viscosity (`fluid.viscosity`): `no_slip` (Adami's extrapolated wall velocity, the fluid's velocity vanishes at the wall face) or `free` (no tangential stress). The numerical dissipation (artificial viscosity, the Riemann jump) sees only the approach along the wall's normal either way, so with ν = 0 the two are the same flow.",
     )
 };
 

@@ -1230,8 +1230,6 @@ pub(crate) struct Forces<'a, P, const RIEMANN: bool> {
     pub alpha: f32,
     /// Kinematic viscosity ν.
     pub nu: f32,
-    /// Free-slip walls (a wall partner's `vp` holds its normal).
-    pub free_slip: bool,
     /// Packed fields.
     pub packed: &'a Packed,
     /// Cut-off radii.
@@ -1301,31 +1299,51 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
             };
             let (gx, gy, gz) = (rx * gij, ry * gij, rz * gij);
             let rhoj = t.w[l];
+            // A wall partner's `vp` holds its normal n: it moves as i's mirror image in n
+            // (see `forces::fluid_forces`).
+            let sn = if MIRRORED {
+                2.0 * ((vi.x * t.u[l] + vi.y * t.v[l]) + vi.z * t.s[l])
+            } else {
+                0.0
+            };
             let (wx, wy, wz) = if MIRRORED {
-                // Free slip: i's mirror image in the wall normal (see `pair_forces`).
-                let s = 2.0 * ((vi.x * t.u[l] + vi.y * t.v[l]) + vi.z * t.s[l]);
-                (t.u[l] * s, t.v[l] * s, t.s[l] * s)
+                (t.u[l] * sn, t.v[l] * sn, t.s[l] * sn)
             } else {
                 (vi.x - t.u[l], vi.y - t.v[l], vi.z - t.s[l])
             };
             let vr = (wx * rx + wy * ry) + wz * rz;
             let h = self.k.h(ci, || t.c[l]);
             let eps = 0.01 * h * h;
-            let coef = if RIEMANN {
+            let (mut fx, mut fy, mut fz) = if RIEMANN && MIRRORED {
                 let pij = pi_term * rhoi * rhoi + t.q[l] * rhoj * rhoj;
-                let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
-                (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
+                let rg = r2.sqrt() * gij;
+                let (fp, fd) =
+                    super::forces::riemann_wall(m, pij, sn, rhoi, rhoj, rg, rho0, c0);
+                (
+                    -(gx * fp + t.u[l] * fd),
+                    -(gy * fp + t.v[l] * fd),
+                    -(gz * fp + t.s[l] * fd),
+                )
             } else {
-                let mut coef = pi_term + t.q[l];
-                if alpha > 0.0 {
-                    // One division: μ_ij = h·min(v·x, 0)/(r² + ε) over ρ̄_ij.
-                    let den = (r2 + eps) * (0.5 * (rhoi + rhoj));
-                    coef += -alpha * c0 * (h * vr.min(0.0)) / den;
-                }
-                coef
+                let coef = if RIEMANN {
+                    let pij = pi_term * rhoi * rhoi + t.q[l] * rhoj * rhoj;
+                    let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
+                    (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
+                } else {
+                    let mut coef = pi_term + t.q[l];
+                    if MIRRORED {
+                        coef = coef.max(0.0); // a wall pushes, never pulls
+                    }
+                    if alpha > 0.0 {
+                        // One division: μ_ij = h·min(v·x, 0)/(r² + ε) over ρ̄_ij.
+                        let den = (r2 + eps) * (0.5 * (rhoi + rhoj));
+                        coef += -alpha * c0 * (h * vr.min(0.0)) / den;
+                    }
+                    coef
+                };
+                let f = m * coef;
+                (-(gx * f), -(gy * f), -(gz * f))
             };
-            let f = m * coef;
-            let (mut fx, mut fy, mut fz) = (-(gx * f), -(gy * f), -(gz * f));
             if VISCOUS {
                 let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * ((rx * gx + ry * gy) + rz * gz)
                     / (r2 + eps);
@@ -1361,13 +1379,8 @@ impl<P: PairKernel, const RIEMANN: bool> RowPass for Forces<'_, P, RIEMANN> {
         } else {
             self.list::<G, false, false>(i, xi, vi, ci, fj, fg, &mut acc);
         }
-        if self.free_slip {
-            self.list::<G, true, false>(i, xi, vi, ci, wj, wg, &mut acc);
-        } else if viscous {
-            self.list::<G, false, true>(i, xi, vi, ci, wj, wg, &mut acc);
-        } else {
-            self.list::<G, false, false>(i, xi, vi, ci, wj, wg, &mut acc);
-        }
+        // Walls: mirrored, and their laminar viscosity (no slip) is `forces::wall_viscosity`.
+        self.list::<G, true, false>(i, xi, vi, ci, wj, wg, &mut acc);
         Vec3A::new(hsum(&acc[0]), hsum(&acc[1]), hsum(&acc[2]))
     }
 }

@@ -22,10 +22,19 @@
 //! density diffusion. With per-particle cut-offs (knn) `∇_i W_ij` is the symmetrised kernel's
 //! of eq. (1), so both sums stay antisymmetric in i and j.
 //!
-//! Walls take part as partners with the state the wall treatment gives them: the pressure
-//! extrapolated from the fluid (Adami et al. 2012, hydrostatic head included) and the wall
-//! velocity of the slip condition (no slip: `2v_wall − ṽ`; free slip: the fluid particle's
-//! mirror image in the wall's normal).
+//! The continuity equation's pressure jump is taken without its hydrostatic part,
+//! `Δp = p_i − p_j − ρ̄_ij g·x_ij`: a fluid at rest under gravity is no acoustic wave, and
+//! where the kernel support is cut (the free surface, the walls) the jump of the hydrostatic
+//! gradient would not cancel over the partners and sets the still tank ringing, as the
+//! hydrostatic density difference does in δ-SPH's diffusion (Fourtakas et al. 2019 take it
+//! out the same way).
+//!
+//! Walls take part as partners with the pressure extrapolated from the fluid (Adami et al.
+//! 2012, hydrostatic head included). In the momentum equation a wall pair's velocity jump is
+//! taken along the wall's normal with the wall's velocity, `ΔU = 2(v_i − v_wall)·n`, and its
+//! dissipation acts along n, as SPHinXsys solves its wall contacts: a particle sliding along
+//! the wall sees no approaching partner ([`super::forces::fluid_forces`]). The slip condition
+//! acts through the laminar viscosity only.
 use serde::{Deserialize, Serialize};
 
 use super::diffusion::Diffusion;
@@ -52,6 +61,8 @@ pub struct Zhang2017 {
     pub stiffness: f32,
     /// 1/(ρ0 c0).
     pub inv_impedance: f32,
+    /// Gravity (m/s²): the hydrostatic part of the pressure jump is left out.
+    pub gravity: Vec3A,
 }
 
 impl Zhang2017 {
@@ -107,7 +118,10 @@ impl Diffusion for Zhang2017 {
         // with dW/dr < 0 a higher pressure at i lowers its density. (r as `Vec3A::length`
         // computes it, so that both loops give the same term.)
         let r = ((x[0] * x[0] + x[1] * x[1]) + x[2] * x[2]).sqrt();
-        let dp = p_i - self.pressure(rho_j);
+        // p_i − p_j less its hydrostatic part ρ̄ g·x_ij (x = x_ji = −x_ij).
+        let g = self.gravity;
+        let gx_ij = -((g.x * x[0] + g.y * x[1]) + g.z * x[2]);
+        let dp = p_i - self.pressure(rho_j) - 0.5 * (rho_i + rho_j) * gx_ij;
         rho_i * (mass / rho_j) * dp * self.inv_impedance * r * g_ij
     }
 }
@@ -133,6 +147,7 @@ mod tests {
             rho0: 1000.0,
             stiffness: eos::stiffness(1000.0, 20.0),
             inv_impedance: 1.0 / (1000.0 * 20.0),
+            gravity: Vec3A::ZERO,
         };
         let (ri, rj) = (1001.0, 1000.0);
         let pi = z.row(0, ri);
