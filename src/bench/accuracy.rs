@@ -148,6 +148,13 @@ pub fn best_shift(c: &Curves, r: &Reference) -> f64 {
     best.1
 }
 
+/// The fitted shift of T and the RMS error of Z with it (in units of a): the "shifted front"
+/// measure of the accuracy study and of the validation matrix.
+pub fn shifted_front_error(c: &Curves, r: &Reference) -> (f64, f64) {
+    let shift = best_shift(c, r);
+    (shift, errors(&c.big_t, &c.z, &r.front, shift).0)
+}
+
 /// One run's result.
 pub struct RunResult {
     /// Variant.
@@ -230,7 +237,7 @@ pub fn run(
             let c = curves(&s, &series)?;
             let ez = errors(&c.big_t, &c.z, &refs.front, 0.0);
             let eh = errors(&c.tau, &c.h, &refs.height, 0.0);
-            let shift = best_shift(&c, &refs);
+            let (shift, _) = shifted_front_error(&c, &refs);
             let ezs = errors(&c.big_t, &c.z, &refs.front, shift);
             let ehs = errors(&c.tau, &c.h, &refs.height, shift / 2f64.sqrt());
             eprintln!(

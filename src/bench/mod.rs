@@ -12,6 +12,7 @@ pub mod still;
 pub mod store;
 pub mod stress;
 pub mod timing;
+pub mod validate;
 pub mod zero_energy;
 
 use crate::neighbors::Method;

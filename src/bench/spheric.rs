@@ -330,7 +330,8 @@ impl Run {
         format!("run-{}-{}", self.method, self.spacing)
     }
 
-    fn get(&self, name: &str) -> Option<&[f64]> {
+    /// One probe's series by name.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
         self.probes
             .iter()
             .find(|(n, _)| n == name)

@@ -3,7 +3,7 @@
 //! from ρ0·g·d over the run, during the start-up transient and after it.
 
 use super::machine;
-use crate::driver::{Control, End};
+use crate::driver::{Control, End, Series};
 use crate::neighbors::Method;
 use crate::report::plot::{self, Line, Scale};
 use crate::report::table::Table;
@@ -58,6 +58,27 @@ pub struct StillResult {
     pub failure: Option<String>,
 }
 
+/// ρ0·g·d (Pa, d the solver's fluid height) and the floor pressure over it, (t, p/ρ0gd), from
+/// a run's `floor_pressure` series.
+pub fn floor_curve(
+    s: &Scenario,
+    solver: &Solver,
+    series: &Series,
+) -> Result<(f64, Vec<(f64, f64)>), String> {
+    let g = solver.params.gravity.length() as f64;
+    let expected = s.fluid.density as f64 * g * solver.fluid_height as f64;
+    let p = series
+        .get("floor_pressure")
+        .ok_or("the scenario needs a pressure probe named `floor_pressure` on the floor")?;
+    let curve = series
+        .time
+        .iter()
+        .zip(p)
+        .map(|(&t, &v)| (t, v / expected))
+        .collect();
+    Ok((expected, curve))
+}
+
 /// Run the matrix on `base` (a still tank with a `floor_pressure` probe on the floor); write
 /// `still.{csv,md}` and `still.png`; return the Markdown.
 pub fn run(
@@ -90,15 +111,7 @@ pub fn run(
                 let make = || Solver::new(s.setup());
                 let f = super::store::run(plan.store.as_ref(), &label, &s, make, &ctl, &mut [])?;
                 let (solver, series, o, wall) = (f.solver, f.series, f.outcome, f.wall);
-                let g = solver.params.gravity.length() as f64;
-                let expected = s.fluid.density as f64 * g * solver.fluid_height as f64;
-                let p = series.get("floor_pressure").unwrap_or(&[]);
-                let curve: Vec<(f64, f64)> = series
-                    .time
-                    .iter()
-                    .zip(p)
-                    .map(|(&t, &v)| (t, v / expected))
-                    .collect();
+                let (expected, curve) = floor_curve(&s, &solver, &series)?;
                 let dev = |keep: &dyn Fn(f64) -> bool| {
                     curve
                         .iter()

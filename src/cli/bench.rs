@@ -35,6 +35,147 @@ pub enum BenchCommand {
     /// The gas scenes with exact answers (Sod's shock tube in 3-D, the Sedov–Taylor blast):
     /// L1 errors, shock radius and run time per method and resolution.
     Compressible(CompressibleArgs),
+    /// The validation matrix: every combination the panel offers (method × scheme × walls,
+    /// and each other option alone) on the still tank, the dam break, SPHERIC test 2 and the
+    /// free blob, each figure against its goal; writes OUT/validate.md and
+    /// OUT/validate/matrix.json.
+    Validate(ValidateArgs),
+}
+
+/// Arguments of `sphlab bench validate`.
+#[derive(Args, Debug)]
+pub struct ValidateArgs {
+    /// Rows to run, by name (default: every row; `--list` names them).
+    #[arg(long, value_delimiter = ',')]
+    pub rows: Vec<String>,
+    /// Cases to run: still, dam_break, spheric, blob.
+    #[arg(long, value_delimiter = ',', default_value = "still,dam_break,spheric,blob")]
+    pub cases: Vec<String>,
+    /// Overrides for every run, after the row's (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// End of the dam break (s).
+    #[arg(long, default_value_t = 1.0, value_parser = positive_seconds)]
+    pub dam_end: f64,
+    /// The default tests' coarse tier (still tank at 2 cm, dam break at a/8 to 0.5 s unless
+    /// --dam-end says otherwise, SPHERIC at 0.0732 m, blob 100 steps), judged by the goals.
+    #[arg(long)]
+    pub coarse: bool,
+    /// Print the rows and their overrides, and run nothing.
+    #[arg(long)]
+    pub list: bool,
+    /// The folder of the shipped scenes.
+    #[arg(long, default_value = "scenarios")]
+    pub scenarios: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// Output folder: OUT/validate.md, OUT/validate/matrix.json, runs in OUT/validate/.runs.
+    #[arg(long, default_value = "benches/results")]
+    pub out: PathBuf,
+    /// Run every run again: ignore the finished runs and the checkpoint of a cut one kept
+    /// in OUT/validate/.runs (without it the command skips the first and resumes the second).
+    #[arg(long)]
+    pub fresh: bool,
+    /// Wall-clock seconds between checkpoints of the run in progress.
+    #[arg(long, value_name = "SECONDS", default_value_t = bench::store::CHECKPOINT_EVERY, value_parser = positive_seconds)]
+    pub checkpoint_every: f64,
+}
+
+/// `sphlab bench validate`.
+fn validate(a: ValidateArgs) -> Outcome {
+    use crate::bench::validate::{self as v, Case, Plan, Tier, Tolerances};
+    use crate::scenario::matrix;
+    if a.list {
+        for r in matrix::ROWS {
+            println!("{:<30} {}", r.name, r.describe());
+        }
+        return Ok(());
+    }
+    let rows: Vec<&'static matrix::Row> = if a.rows.is_empty() {
+        matrix::ROWS.iter().collect()
+    } else {
+        let mut rows = Vec::new();
+        for name in &a.rows {
+            rows.push(matrix::find(name.trim()).ok_or_else(|| {
+                bad_input(format!(
+                    "--rows: no row `{}`; the rows are {}",
+                    name.trim(),
+                    matrix::ROWS
+                        .iter()
+                        .map(|r| r.name)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))
+            })?);
+        }
+        rows
+    };
+    let mut cases = Vec::new();
+    for c in &a.cases {
+        cases.push(Case::parse(c).ok_or_else(|| {
+            bad_input(format!(
+                "--cases: unknown case `{}`; use still, dam_break, spheric, blob",
+                c.trim()
+            ))
+        })?);
+    }
+    if cases.is_empty() {
+        return Err(bad_input("--cases: name at least one case"));
+    }
+    let mut tier = if a.coarse { Tier::coarse() } else { Tier::full() };
+    if !a.coarse || a.dam_end != 1.0 {
+        tier.dam_end = a.dam_end;
+    }
+    // Every row's scenes load with its overrides and --set before anything runs.
+    let probe = Plan {
+        rows: rows.clone(),
+        cases: cases.clone(),
+        sets: a.set.clone(),
+        tier: tier.clone(),
+        scenarios: a.scenarios.clone(),
+        store: None,
+        stop: crate::signals::stop_flag(),
+    };
+    for r in &rows {
+        for scene in ["hydrostatic.toml", "dam_break.toml", "spheric_dam_obstacle.toml"] {
+            let mut sets = r.assignments();
+            sets.extend(a.set.iter().cloned());
+            crate::scenario::load(&a.scenarios.join(scene), &sets)
+                .map_err(|e| bad_input(format!("row {}: {e}", r.name)))?;
+        }
+        v::blob_scenario(r, &a.set).map_err(|e| bad_input(format!("row {}: {e}", r.name)))?;
+    }
+    let plan = Plan {
+        store: Some(
+            bench::store::RunStore::new(&a.out.join("validate"), a.fresh)
+                .every(a.checkpoint_every),
+        ),
+        ..probe
+    };
+    let pool = thread_pool(a.threads)?;
+    let threads = pool.current_num_threads();
+    let runs = pool.install(|| v::run(&plan));
+    let command = std::iter::once("sphlab".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let m = v::matrix(&runs, &Tolerances::goals(), &tier, command);
+    let md = v::write(&m, threads, &tier, &a.out).map_err(Error::Failed)?;
+    println!("{md}");
+    eprintln!(
+        "written to {} and {}",
+        a.out.join("validate.md").display(),
+        a.out.join("validate").join("matrix.json").display()
+    );
+    println!("{}", v::summary(&m.rows));
+    match crate::signals::received() {
+        Some((name, code)) => {
+            eprintln!("stopped by {name}: the report covers the runs up to that point");
+            Err(Error::Interrupted(code))
+        }
+        None => Ok(()),
+    }
 }
 
 /// Arguments of `sphlab bench compressible`.
@@ -728,6 +869,7 @@ pub fn bench(cmd: BenchCommand) -> Outcome {
         BenchCommand::ZeroEnergy(a) => zero_energy(a),
         BenchCommand::Spheric(a) => spheric(a),
         BenchCommand::Compressible(a) => compressible(a),
+        BenchCommand::Validate(a) => validate(a),
         BenchCommand::Scaling(a) => scaling(a),
         BenchCommand::Accuracy(a) if a.replot => match bench::accuracy::replot(&a.out) {
             Ok(()) => {

@@ -8,6 +8,7 @@ pub(crate) mod error;
 pub mod gas;
 pub mod keys;
 pub mod load;
+pub mod matrix;
 pub mod obstacles;
 pub(crate) mod validate;
 
