@@ -473,8 +473,8 @@ fn run_dam(plan: &Plan, row: &Row) -> Result<CaseRun, String> {
         .into_iter()
         .collect();
     let sets = sets(plan, row, &own);
-    let s = scenario::load(&plan.scenarios.join("dam_break.toml"), &sets)
-        .map_err(|e| e.to_string())?;
+    let s =
+        scenario::load(&plan.scenarios.join("dam_break.toml"), &sets).map_err(|e| e.to_string())?;
     let ctl = control(plan, End::Time(t.dam_end), 0.002);
     let label = format!("dam-{}", row.name);
     let f = store::run(
@@ -513,7 +513,10 @@ pub const ARRIVAL_PRESSURE: f64 = 2000.0;
 
 /// The first time a series exceeds `threshold`.
 pub fn first_above(t: &[f64], v: &[f64], threshold: f64) -> Option<f64> {
-    t.iter().zip(v).find(|(_, y)| **y > threshold).map(|(x, _)| *x)
+    t.iter()
+        .zip(v)
+        .find(|(_, y)| **y > threshold)
+        .map(|(x, _)| *x)
 }
 
 /// The measured P1's first sample above [`ARRIVAL_PRESSURE`] and its impulse over
@@ -617,7 +620,14 @@ fn run_blob(plan: &Plan, row: &Row) -> Result<CaseRun, String> {
     };
     // The label names the velocity field, which the scenario does not hold.
     let label = format!("blob-swirl-{}", row.name);
-    let f = store::run(plan.store.as_ref(), &label, &s, make, &ctl, &mut [&mut watch])?;
+    let f = store::run(
+        plan.store.as_ref(),
+        &label,
+        &s,
+        make,
+        &ctl,
+        &mut [&mut watch],
+    )?;
     let energy = watch.energy / watch.e0.abs().max(1e-300);
     let left = f.solver.particles.n_fluid - f.solver.particles.n_active;
     Ok(CaseRun {
@@ -693,6 +703,15 @@ pub fn evaluate(runs: &[RowRun], tol: &Tolerances) -> Vec<RowResult> {
         .collect()
 }
 
+/// A figure whose tolerance is infinite is stated, not judged (the coarse tier's SPHERIC).
+fn judged(mut f: Figure, tol: f64) -> Figure {
+    if tol.is_infinite() {
+        f.pass = None;
+        f.tolerance = String::new();
+    }
+    f
+}
+
 fn figures(row: &Row, c: &CaseRun, tol: &Tolerances, ke_med: f64) -> Vec<Figure> {
     match &c.figures {
         None => Vec::new(),
@@ -724,7 +743,7 @@ fn figures(row: &Row, c: &CaseRun, tol: &Tolerances, ke_med: f64) -> Vec<Figure>
                 format!("≤ {} a", tol.front),
                 *front <= tol.front,
             )];
-            if row.default_walls() {
+            if row.default_walls() && tol.front_default_walls.is_finite() {
                 v.push(check(
                     "front, default walls",
                     *front,
@@ -764,31 +783,38 @@ fn figures(row: &Row, c: &CaseRun, tol: &Tolerances, ke_med: f64) -> Vec<Figure>
             let d = arrival.map_or(f64::NAN, |a| a - m);
             let rel = impulse / impulse_measured - 1.0;
             vec![
-                check(
-                    "P1 arrival",
-                    d,
-                    arrival.map_or("none".into(), |a| {
-                        format!("{a:.3} s ({:+.0} ms)", 1e3 * d)
-                    }),
-                    format!("within ±{:.0} ms of {m:.3} s", 1e3 * tol.arrival),
-                    d.abs() <= tol.arrival,
-                ),
-                check(
-                    "P1 impulse",
-                    rel,
-                    format!("{impulse:.0} Pa·s ({:+.1}%)", 100.0 * rel),
-                    format!(
-                        "within ±{:.0}% of {impulse_measured:.0} Pa·s",
-                        100.0 * tol.impulse
+                judged(
+                    check(
+                        "P1 arrival",
+                        d,
+                        arrival.map_or("none".into(), |a| format!("{a:.3} s ({:+.0} ms)", 1e3 * d)),
+                        format!("within ±{:.0} ms of {m:.3} s", 1e3 * tol.arrival),
+                        d.abs() <= tol.arrival,
                     ),
-                    rel.abs() <= tol.impulse,
+                    tol.arrival,
                 ),
-                check(
-                    "box top min",
-                    *top_min,
-                    format!("{:.2} kPa", top_min / 1e3),
-                    format!("≥ {} kPa", tol.top / 1e3),
-                    *top_min >= tol.top,
+                judged(
+                    check(
+                        "P1 impulse",
+                        rel,
+                        format!("{impulse:.0} Pa·s ({:+.1}%)", 100.0 * rel),
+                        format!(
+                            "within ±{:.0}% of {impulse_measured:.0} Pa·s",
+                            100.0 * tol.impulse
+                        ),
+                        rel.abs() <= tol.impulse,
+                    ),
+                    tol.impulse,
+                ),
+                judged(
+                    check(
+                        "box top min",
+                        *top_min,
+                        format!("{:.2} kPa", top_min / 1e3),
+                        format!("≥ {} kPa", tol.top / 1e3),
+                        *top_min >= tol.top,
+                    ),
+                    tol.top,
                 ),
             ]
         }
@@ -932,14 +958,16 @@ pub fn markdown(m: &Matrix, threads: usize, tier: &Tier) -> String {
             for c in r.cases.iter().filter(|c| &c.case == case) {
                 let mut cells = vec![format!("`{}`", r.row)];
                 for (n, _) in &names {
-                    cells.push(c.figures.iter().find(|f| &f.name == n).map_or(
-                        "–".into(),
-                        |f| match f.pass {
-                            Some(true) => f.shown.clone(),
-                            Some(false) => format!("**{}** ✗", f.shown),
-                            None => f.shown.clone(),
-                        },
-                    ));
+                    cells.push(
+                        c.figures
+                            .iter()
+                            .find(|f| &f.name == n)
+                            .map_or("–".into(), |f| match f.pass {
+                                Some(true) => f.shown.clone(),
+                                Some(false) => format!("**{}** ✗", f.shown),
+                                None => f.shown.clone(),
+                            }),
+                    );
                 }
                 cells.push(c.steps.to_string());
                 cells.push(format!("{:.1}", c.wall_s));

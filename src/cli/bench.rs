@@ -49,7 +49,11 @@ pub struct ValidateArgs {
     #[arg(long, value_delimiter = ',')]
     pub rows: Vec<String>,
     /// Cases to run: still, dam_break, spheric, blob.
-    #[arg(long, value_delimiter = ',', default_value = "still,dam_break,spheric,blob")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "still,dam_break,spheric,blob"
+    )]
     pub cases: Vec<String>,
     /// Overrides for every run, after the row's (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -123,7 +127,11 @@ fn validate(a: ValidateArgs) -> Outcome {
     if cases.is_empty() {
         return Err(bad_input("--cases: name at least one case"));
     }
-    let mut tier = if a.coarse { Tier::coarse() } else { Tier::full() };
+    let mut tier = if a.coarse {
+        Tier::coarse()
+    } else {
+        Tier::full()
+    };
     if !a.coarse || a.dam_end != 1.0 {
         tier.dam_end = a.dam_end;
     }
@@ -138,7 +146,11 @@ fn validate(a: ValidateArgs) -> Outcome {
         stop: crate::signals::stop_flag(),
     };
     for r in &rows {
-        for scene in ["hydrostatic.toml", "dam_break.toml", "spheric_dam_obstacle.toml"] {
+        for scene in [
+            "hydrostatic.toml",
+            "dam_break.toml",
+            "spheric_dam_obstacle.toml",
+        ] {
             let mut sets = r.assignments();
             sets.extend(a.set.iter().cloned());
             crate::scenario::load(&a.scenarios.join(scene), &sets)
@@ -148,8 +160,7 @@ fn validate(a: ValidateArgs) -> Outcome {
     }
     let plan = Plan {
         store: Some(
-            bench::store::RunStore::new(&a.out.join("validate"), a.fresh)
-                .every(a.checkpoint_every),
+            bench::store::RunStore::new(&a.out.join("validate"), a.fresh).every(a.checkpoint_every),
         ),
         ..probe
     };

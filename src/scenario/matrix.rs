@@ -276,6 +276,7 @@ impl RowResult {
 
 /// The matrix's results, as `OUT/validate/matrix.json` holds them.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Matrix {
     /// The commit that ran it (`git rev-parse --short HEAD`, `+dirty` with local changes).
     pub commit: String,

@@ -9,9 +9,19 @@ use crate::neighbors::{Method, NeighborSettings, count_for_radius, radius_for_co
 use crate::params::{self, Live, Param, Range, Value};
 use crate::scenario::Scenario;
 use crate::scenario::calibration::Calibration;
+use crate::scenario::matrix::{self as vmatrix, Matrix};
 use crate::solver::PhaseTimes;
 use egui::{Color32, DragValue, Response, RichText, Sense, Ui, vec2};
 use std::path::{Path, PathBuf};
+
+/// The validation matrix's results as committed (`sphlab bench validate` writes them).
+pub const MATRIX_JSON: &str = include_str!("../../benches/results/validate/matrix.json");
+
+/// The committed matrix, parsed once (`None` if it does not parse).
+pub fn matrix() -> Option<&'static Matrix> {
+    static M: std::sync::OnceLock<Option<Matrix>> = std::sync::OnceLock::new();
+    M.get_or_init(|| Matrix::parse(MATRIX_JSON).ok()).as_ref()
+}
 
 /// The paper's cell-size factors: method B (1.0) and method C (1.26).
 pub const CELL_FACTOR_PRESETS: [f32; 2] = [1.0, 1.26];
@@ -226,6 +236,37 @@ impl PanelState {
             _ => count_for_radius(rcut, self.volume()) as f64,
         };
         n.round().max(2.0) as usize
+    }
+
+    /// Run `k`'s values of the validation matrix's keys: its neighbour settings and the
+    /// shared physics choices.
+    pub fn matrix_settings(&self, k: usize) -> Vec<(&'static Param, Value)> {
+        let l = &self.lanes[k];
+        let lane: [(&'static Param, Value); 5] = [
+            (&params::METHOD, l.method.name().into()),
+            (&params::CELL_FACTOR, l.cell_factor.into()),
+            (&params::EXACT, l.exact.into()),
+            (&params::SMOOTH_CUTOFF, l.smooth_cutoff.into()),
+            (&params::WALLS_COUNT, l.walls_count.into()),
+        ];
+        vmatrix::KEYS
+            .iter()
+            .filter_map(|p| {
+                lane.iter()
+                    .chain(self.params.iter())
+                    .find(|(q, _)| q.key == p.key)
+                    .map(|(_, v)| (*p, v.clone()))
+            })
+            .collect()
+    }
+
+    /// The validation matrix's word on run `k`'s combination: "validated at <commit>",
+    /// "fails: <case> (<figure> vs <tolerance>)", or "not in the matrix".
+    pub fn validation(&self, k: usize) -> String {
+        match matrix() {
+            Some(m) => m.verdict(&self.matrix_settings(k)),
+            None => "the validation matrix does not parse".into(),
+        }
     }
 
     fn volume(&self) -> f32 {
@@ -490,6 +531,16 @@ fn lane_ui(ui: &mut Ui, state: &mut PanelState, k: usize) {
         }
     }
     state.lanes[k] = lane;
+    let verdict = state.validation(k);
+    let colour = if verdict.starts_with("validated") {
+        Color32::from_rgb(106, 190, 110)
+    } else if verdict.starts_with("fails") {
+        Color32::LIGHT_RED
+    } else {
+        ui.visuals().weak_text_color()
+    };
+    ui.label(RichText::new(verdict).small().color(colour))
+        .on_hover_text("the validation matrix (`sphlab bench validate`, benches/results/validate.md) for this combination");
     if k == 0 {
         ui.horizontal(|ui| {
             ui.label("match N ↔ rcut by");

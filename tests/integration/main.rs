@@ -21,5 +21,6 @@ mod pair_loops;
 mod panel;
 mod physics;
 mod readme;
+mod validate;
 mod vtk;
 mod zero_energy;

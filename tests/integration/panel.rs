@@ -290,3 +290,72 @@ fn a_switch_mid_run_is_in_the_recording() {
         );
     }
 }
+
+/// The panel marks each run's combination with the committed validation matrix
+/// (benches/results/validate/matrix.json): the row of the lane's settings and its verdict,
+/// the first failing case named; "not in the matrix" when two options are off the default
+/// outside the method × scheme × walls product. No solver, no window.
+#[test]
+fn the_panel_marks_a_combination_by_the_validation_matrix() {
+    use sphlab::params::Value;
+    use sphlab::scenario::matrix;
+    use sphlab::ui::panel::matrix as committed;
+    let (s, path) = coarse_dam();
+    let m = committed().expect("the committed matrix parses");
+    let state = PanelState::new(&s, &path);
+    let set = |st: &mut PanelState, key: &str, v: &str| {
+        let e = st
+            .params
+            .iter_mut()
+            .find(|(p, _)| p.key == key)
+            .unwrap_or_else(|| panic!("the panel offers {key}"));
+        e.1 = Value::Choice(v.into());
+    };
+    let mut h = Harness::new_ui_state(|ui, st: &mut PanelState| panel_ui(ui, st), state);
+    h.run();
+    // The scene's defaults are the default row; its verdict is the matrix's.
+    let default = matrix::row_for(&h.state().matrix_settings(0)).expect("a row");
+    assert_eq!(default.overrides.len(), 3, "{}", default.name);
+    let line = h.state().validation(0);
+    let want = match m.row(default.name) {
+        Some(r) => match r.first_failure() {
+            None => format!("validated at {}", m.commit),
+            Some(f) => format!("fails: {f}"),
+        },
+        None => format!("{}: not run in the matrix at {}", default.name, m.commit),
+    };
+    assert_eq!(line, want);
+    let _ = h.get_by_label(&line);
+    // The Riemann scheme with no-slip walls: its own row.
+    set(h.state_mut(), params::SCHEME.key, "zhang2017");
+    set(h.state_mut(), params::SLIP.key, "no_slip");
+    h.run();
+    assert_eq!(
+        matrix::row_for(&h.state().matrix_settings(0)).map(|r| r.name),
+        Some("rcut-zhang2017-no_slip")
+    );
+    let line = h.state().validation(0);
+    if let Some(r) = m.row("rcut-zhang2017-no_slip") {
+        assert_eq!(r.pass, line.starts_with("validated at"), "{line}");
+        if !r.pass {
+            assert!(line.starts_with("fails: "), "{line}");
+        }
+    }
+    let _ = h.get_by_label(&line);
+    // Two options off the default outside the product: not in the matrix.
+    set(h.state_mut(), params::SCHEME.key, "delta_sph");
+    set(h.state_mut(), params::KERNEL.key, "wendland");
+    set(h.state_mut(), params::SHIFTING.key, "lind2012");
+    h.run();
+    let _ = h.get_by_label("not in the matrix");
+    // The knn switches are part of the lane's combination.
+    set(h.state_mut(), params::KERNEL.key, "cubic");
+    set(h.state_mut(), params::SHIFTING.key, "none");
+    h.state_mut().lanes[0].method = Method::Knn;
+    h.state_mut().lanes[0].exact = true;
+    h.run();
+    assert_eq!(
+        matrix::row_for(&h.state().matrix_settings(0)).map(|r| r.name),
+        Some("knn-exact")
+    );
+}

@@ -2,6 +2,7 @@
 //! a stable dam break with no leaks, determinism.
 
 use crate::support::{FREE_BLOB, run};
+use sphlab::bench::validate::{momentum_scale, swirl};
 
 use glam::Vec3A;
 use sphlab::driver::End;
@@ -21,19 +22,11 @@ fn momentum_drift(method: &str) -> (f64, f64) {
 fn momentum_drift_with(sets: &[String]) -> (f64, f64) {
     let s = scenario::load::from_str(FREE_BLOB, "blob.toml", sets).unwrap();
     let mut solver = Solver::new(s.setup());
-    // A swirling, compressing velocity field so that every force term acts.
-    for (k, v) in solver.particles.vel[..solver.particles.n_active]
-        .iter_mut()
-        .enumerate()
-    {
-        let x = solver.particles.pos[k] - Vec3A::splat(0.15);
-        *v = Vec3A::new(-x.y, x.x, 0.0) * 20.0 - x * 10.0 + Vec3A::new(0.3, -0.2, 0.1);
-    }
+    // A swirling, compressing velocity field so that every force term acts (the validation
+    // matrix's blob case runs the same one).
+    swirl(&mut solver);
     let p0 = solver.momentum();
-    let scale: f64 = solver.particles.vel[..solver.particles.n_active]
-        .iter()
-        .map(|v| solver.params.mass as f64 * v.length() as f64)
-        .sum();
+    let scale = momentum_scale(&solver);
     let (outcome, _) = run(&mut solver, End::Steps(200), 0.0);
     assert!(outcome.completed, "{outcome:?}");
     assert_eq!(

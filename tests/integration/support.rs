@@ -17,22 +17,6 @@ pub fn run(solver: &mut Solver, end: End, sample: f64) -> (Outcome, Series) {
     (outcome, series)
 }
 
-/// A free cube of 1,000 particles at 1 cm: no walls, no gravity (physics and knn_smooth).
-pub const FREE_BLOB: &str = r#"
-name = "blob"
-spacing = 0.01
-gravity = [0.0, 0.0, 0.0]
-[tank]
-min = [0.0, 0.0, 0.0]
-max = [0.3, 0.3, 0.3]
-walls = false
-[fluid]
-speed_of_sound = 15.0
-alpha = 0.05
-initial = "uniform"
-[[blocks]]
-min = [0.1, 0.1, 0.1]
-max = [0.2, 0.2, 0.2]
-[time]
-end = 1.0
-"#;
+/// A free cube of 1,000 particles at 1 cm: no walls, no gravity (physics, knn_smooth and the
+/// validation matrix's blob case, which ships it).
+pub use sphlab::bench::validate::FREE_BLOB;
