@@ -57,8 +57,8 @@ pub const ROWS: &[Row] = &[
     row("knn-zhang2017-free", &[(M, "knn"), (S, "zhang2017"), (W, "free")]),
     row("knn_smooth-delta_sph-no_slip", &[(M, "knn_smooth"), (S, "delta_sph"), (W, "no_slip")]),
     row("knn_smooth-delta_sph-free", &[(M, "knn_smooth"), (S, "delta_sph"), (W, "free")]),
-    row("knn_smooth-zhang2017-no_slip", &[(M, "knn_smooth"), (S, "zhang2017"), (W, "no_slip")]),
-    row("knn_smooth-zhang2017-free", &[(M, "knn_smooth"), (S, "zhang2017"), (W, "free")]),
+    // knn_smooth with zhang2017 is refused by the loader and by the panel (its Ω terms divide
+    // p/ρ², which the Riemann scheme does not use): not a combination the panel offers.
     row("kernel-wendland", &[("sph.kernel", "wendland")]),
     row("shifting-lind2012", &[("sph.shifting", "lind2012")]),
     row("density-summation", &[("sph.density", "summation")]),
@@ -337,7 +337,7 @@ mod tests {
                 );
             }
         }
-        assert_eq!(ROWS.len(), 24);
+        assert_eq!(ROWS.len(), 22);
     }
 
     #[test]

@@ -466,3 +466,35 @@ fn the_riemann_scheme_with_no_slip_walls_does_not_brake_the_dam_break() {
         );
     }
 }
+
+/// Free slip without the last leak (issue 42 item 3): the dam break at the scene's own a/16
+/// (8,192 fluid particles) to 1 s with free-slip walls, both methods, the default scheme and
+/// the Riemann one: no particle escapes through a wall (those that spill over the open top's
+/// rim count as over the top, not as leaks). Before the wall pairs' pressure was clamped to
+/// push only, knn let one slow particle in tension creep through the back wall at 0.82 s.
+/// Long tier (about 4 × 3 min on 2 threads in the test build).
+#[test]
+#[ignore = "long tier: cargo test -- --include-ignored"]
+fn free_slip_walls_do_not_leak_at_a_16_over_1_s() {
+    for scheme in ["delta_sph", "zhang2017"] {
+        for method in ["rcut", "knn"] {
+            let s = load(
+                "scenarios/dam_break.toml",
+                &[
+                    "tank.slip=\"free\"",
+                    &format!("neighbors.method=\"{method}\""),
+                    &format!("sph.scheme=\"{scheme}\""),
+                ],
+            );
+            let mut solver = Solver::new(s.setup());
+            assert_eq!(solver.particles.n_fluid, 8192, "the scene's a/16");
+            let (o, _) = run(&mut solver, End::Time(1.0), 0.0);
+            assert!(o.completed, "{scheme} {method}: {o:?}");
+            eprintln!(
+                "{scheme} {method} a/16: escaped {}, over the top {}",
+                solver.escaped, solver.over_top
+            );
+            assert_eq!(solver.escaped, 0, "{scheme} {method}: leaked with free slip");
+        }
+    }
+}

@@ -547,9 +547,7 @@ pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
 /// see it move as i's mirror image in n, so only the approach along n is relative, whatever
 /// the slip condition (a numerical dissipation has no business braking a flow along a wall).
 /// With the Riemann scheme the wall's pressure jump is taken along n with the wall's velocity,
-/// `ΔU = 2(v_i − v_wall)·n`, and acts along n, as SPHinXsys solves its wall contacts. A fluid–
-/// wall pair pushes, never pulls (its pressure sum is taken at no less than zero): a wall has
-/// no adhesion, and a particle in tension next to one would otherwise be drawn into it. No slip
+/// `ΔU = 2(v_i − v_wall)·n`, and acts along n, as SPHinXsys solves its wall contacts. No slip
 /// acts through the laminar viscosity alone, [`wall_viscosity`] with `wall_vel`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn fluid_forces<P: PairKernel>(
@@ -578,7 +576,7 @@ pub(crate) fn fluid_forces<P: PairKernel>(
 }
 
 /// The Riemann solver's wall term of a fluid–wall pair (SPHinXsys' `Contact<Wall>`): the
-/// pressure sum `p_i + p_w` (at no less than zero) along `∇_i W_ij`, and the pressure jump of
+/// pressure sum `p_i + p_w` along `∇_i W_ij`, and the pressure jump of
 /// the approach along the wall's inward normal n, `ΔU = −2 v_i·n` (walls at rest), along n
 /// with the gradient's magnitude. Returns `(f_p, f_d)`: the acceleration is
 /// `−∇_i W_ij·f_p − n·f_d`. `sn = 2 v_i·n`, `rg = r_ij·g_ij = dW/dr`.
@@ -596,7 +594,7 @@ pub(crate) fn riemann_wall(
 ) -> (f32, f32) {
     let inv = m / (rhoi * rhoj);
     let jump = super::zhang2017::pressure_jump(-sn, rho0, c0);
-    (pij.max(0.0) * inv, jump * inv * rg)
+    (pij * inv, jump * inv * rg)
 }
 
 /// No-slip walls with laminar viscosity: Morris et al.'s term for each fluid–wall pair with the
@@ -723,12 +721,8 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
                     let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
                     (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
                 } else {
-                    // Symmetric pressure gradient (conserves momentum pairwise); a wall
-                    // pushes, never pulls.
+                    // Symmetric pressure gradient (conserves momentum pairwise).
                     let mut coef = pi_term + vb.w;
-                    if wall {
-                        coef = coef.max(0.0);
-                    }
                     // Monaghan artificial viscosity, acting only on approaching
                     // pairs (min instead of a branch: the sign of vr is
                     // unpredictable).

@@ -1331,9 +1331,6 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
                     (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
                 } else {
                     let mut coef = pi_term + t.q[l];
-                    if MIRRORED {
-                        coef = coef.max(0.0); // a wall pushes, never pulls
-                    }
                     if alpha > 0.0 {
                         // One division: μ_ij = h·min(v·x, 0)/(r² + ε) over ρ̄_ij.
                         let den = (r2 + eps) * (0.5 * (rhoi + rhoj));
