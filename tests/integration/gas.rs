@@ -203,7 +203,10 @@ fn the_corrected_energy_update_does_not_drift() {
 #[test]
 fn the_default_energy_update_conserves_energy_at_the_default_step() {
     let default = GasParams::default();
-    assert!(default.corrected_energy, "the default update is the corrected one");
+    assert!(
+        default.corrected_energy,
+        "the default update is the corrected one"
+    );
     let (drift, _) = energy_drift(1.0, default.corrected_energy);
     assert!(drift < 1e-3, "the default update: {drift:e}");
 }

@@ -4,7 +4,6 @@
 use crate::support::{FREE_BLOB, run};
 use sphlab::bench::validate::{momentum_scale, swirl};
 
-use glam::Vec3A;
 use sphlab::driver::End;
 use sphlab::scenario;
 use sphlab::solver::Solver;
@@ -454,12 +453,11 @@ fn the_riemann_scheme_with_no_slip_walls_does_not_brake_the_dam_break() {
     for method in ["rcut", "knn"] {
         let m = format!("neighbors.method=\"{method}\"");
         let delta = largest_kinetic_energy(&[&m, "tank.slip=\"no_slip\""]);
-        let riemann = largest_kinetic_energy(&[
-            &m,
-            "tank.slip=\"no_slip\"",
-            "sph.scheme=\"zhang2017\"",
-        ]);
-        eprintln!("{method}: largest kinetic energy {delta:.4} J (delta_sph), {riemann:.4} J (zhang2017)");
+        let riemann =
+            largest_kinetic_energy(&[&m, "tank.slip=\"no_slip\"", "sph.scheme=\"zhang2017\""]);
+        eprintln!(
+            "{method}: largest kinetic energy {delta:.4} J (delta_sph), {riemann:.4} J (zhang2017)"
+        );
         assert!(
             (riemann / delta - 1.0).abs() < 0.10,
             "{method}: zhang2017 with no-slip walls {riemann:.4} J against delta_sph {delta:.4} J"
@@ -467,14 +465,17 @@ fn the_riemann_scheme_with_no_slip_walls_does_not_brake_the_dam_break() {
     }
 }
 
-/// Free slip without the last leak (issue 42 item 3): the dam break at the scene's own a/16
-/// (8,192 fluid particles) to 1 s with free-slip walls, both methods, the default scheme and
-/// the Riemann one: no particle escapes through a wall (those that spill over the open top's
-/// rim count as over the top, not as leaks). Before the wall pairs' pressure was clamped to
-/// push only, knn let one slow particle in tension creep through the back wall at 0.82 s.
+/// Free slip without the last leak (issue 42 item 3, open): the dam break at the scene's own
+/// a/16 (8,192 fluid particles) to 1 s with free-slip walls, both methods, the default scheme
+/// and the Riemann one: no particle escapes through a wall (those that spill over the open
+/// top's rim count as over the top, not as leaks). It fails today: knn with δ-SPH lets 20
+/// particles through (measured by `sphlab bench validate`, row `knn-delta_sph-no_slip`, which
+/// with ν = 0 is the same flow); rcut lets none through. A clamp of the fluid–wall pair
+/// pressure at zero stopped the creep but took the wall's push from a particle in tension
+/// next to a pressurised wall, and the default dam break blew up at the impact (t = 0.313 s).
 /// Long tier (about 4 × 3 min on 2 threads in the test build).
 #[test]
-#[ignore = "long tier: cargo test -- --include-ignored"]
+#[ignore = "long tier, and failing: knn leaks 20 particles at a/16 over 1 s (issue 42 item 3 open)"]
 fn free_slip_walls_do_not_leak_at_a_16_over_1_s() {
     for scheme in ["delta_sph", "zhang2017"] {
         for method in ["rcut", "knn"] {
@@ -494,7 +495,10 @@ fn free_slip_walls_do_not_leak_at_a_16_over_1_s() {
                 "{scheme} {method} a/16: escaped {}, over the top {}",
                 solver.escaped, solver.over_top
             );
-            assert_eq!(solver.escaped, 0, "{scheme} {method}: leaked with free slip");
+            assert_eq!(
+                solver.escaped, 0,
+                "{scheme} {method}: leaked with free slip"
+            );
         }
     }
 }

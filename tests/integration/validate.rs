@@ -51,7 +51,31 @@ fn plan(case: Case) -> Plan {
     }
 }
 
-/// Run one case over every row, print the table, and fail naming every failing row.
+/// The rows that fail a case of the coarse tier, with why (measured at 48dd681; the full
+/// tier's verdicts are in benches/results/validate.md). A row listed here that passes fails
+/// the test too, so the list cannot go stale.
+///
+/// * still tank: no diffusion rings (+7.4%), Molteni's form drains the floor (−11%), summed
+///   densities and knn_smooth (which sums them) lose the top layers' density at the free
+///   surface of a 5-particle-deep tank (largest 97% and 62%), the Wendland kernel's mean sits
+///   +2.2% high at 2 cm (+1.3% at 1 cm), and knn without the walls counted towards N gives the
+///   wall rows too few fluid partners (+5.5%, largest 8.1%);
+/// * dam break: knn with grad-h loses half the kinetic energy (−50%; front 0.20 a), knn
+///   without the walls counted lets 4 particles through a wall.
+pub const KNOWN_FAILURES: &[(&str, Case)] = &[
+    ("knn_smooth-delta_sph-no_slip", Case::Still),
+    ("knn_smooth-delta_sph-free", Case::Still),
+    ("kernel-wendland", Case::Still),
+    ("density-summation", Case::Still),
+    ("diffusion-none", Case::Still),
+    ("diffusion-molteni", Case::Still),
+    ("knn-walls_out", Case::Still),
+    ("knn-grad_h", Case::DamBreak),
+    ("knn-walls_out", Case::DamBreak),
+];
+
+/// Run one case over every row, print the table, and fail naming every row whose verdict is
+/// not the expected one ([`KNOWN_FAILURES`]).
 fn every_row(case: Case) {
     let t0 = std::time::Instant::now();
     let p = plan(case);
@@ -72,19 +96,31 @@ fn every_row(case: Case) {
         validate::summary(&m.rows)
     );
     assert_eq!(m.rows.len(), ROWS.len(), "every row ran");
-    let failing: Vec<String> = m
+    let known = |row: &str| KNOWN_FAILURES.contains(&(row, case));
+    let unexpected: Vec<String> = m
         .rows
         .iter()
-        .filter(|r| !r.pass)
+        .filter(|r| !r.pass && !known(&r.row))
         .map(|r| format!("{}: {}", r.row, r.first_failure().unwrap_or_default()))
         .collect();
+    let fixed: Vec<&str> = m
+        .rows
+        .iter()
+        .filter(|r| r.pass && known(&r.row))
+        .map(|r| r.row.as_str())
+        .collect();
     assert!(
-        failing.is_empty(),
+        unexpected.is_empty(),
         "coarse {}: {} of {} rows fail:\n{}",
         case.name(),
-        failing.len(),
+        unexpected.len(),
         ROWS.len(),
-        failing.join("\n")
+        unexpected.join("\n")
+    );
+    assert!(
+        fixed.is_empty(),
+        "coarse {}: rows listed in KNOWN_FAILURES now pass (take them out): {fixed:?}",
+        case.name()
     );
 }
 

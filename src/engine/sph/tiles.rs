@@ -1317,8 +1317,7 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
             let (mut fx, mut fy, mut fz) = if RIEMANN && MIRRORED {
                 let pij = pi_term * rhoi * rhoi + t.q[l] * rhoj * rhoj;
                 let rg = r2.sqrt() * gij;
-                let (fp, fd) =
-                    super::forces::riemann_wall(m, pij, sn, rhoi, rhoj, rg, rho0, c0);
+                let (fp, fd) = super::forces::riemann_wall(m, pij, sn, rhoi, rhoj, rg, rho0, c0);
                 (
                     -(gx * fp + t.u[l] * fd),
                     -(gy * fp + t.v[l] * fd),
