@@ -95,10 +95,10 @@ pub struct PanelArgs {
     /// keeps every frame). The solver's own memory counts too.
     #[arg(long, value_name = "LIMIT", default_value = DEFAULT_MEMORY_LIMIT, value_parser = MemoryLimit::parse)]
     pub memory_limit: MemoryLimit,
-    /// Write a screenshot of the whole window to FILE.png and close (after --screenshot-steps).
     /// The window's size in points, WIDTHxHEIGHT (default 1600x1000).
     #[arg(long, value_name = "WxH", value_parser = parse_window_size)]
     pub window_size: Option<[u32; 2]>,
+    /// Write a screenshot of the whole window to FILE.png and close (after --screenshot-steps).
     #[arg(long, value_name = "FILE.png", hide = true)]
     pub screenshot: Option<PathBuf>,
     /// Steps the solver takes before the screenshot.

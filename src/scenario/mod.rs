@@ -326,13 +326,29 @@ impl Scenario {
 
     /// The scenario with these neighbour settings (rcut given explicitly).
     pub fn with_neighbor_settings(&self, st: crate::neighbors::NeighborSettings) -> Scenario {
+        // Destructured in full, so that a setting added to the search cannot be left out here
+        // (smooth_cutoff and walls_count once were, and side-by-side run B lost them).
+        let crate::neighbors::NeighborSettings {
+            method,
+            neighbors,
+            rcut,
+            cell_factor,
+            exact,
+            smooth_cutoff,
+            walls_count,
+            skin,
+        } = st;
         let mut s = self.clone();
-        s.neighbors.method = st.method;
-        s.neighbors.count = st.neighbors;
-        s.neighbors.rcut = Some(st.rcut);
-        s.neighbors.cell_factor = st.cell_factor;
-        s.neighbors.exact = st.exact;
-        s.neighbors.skin = st.skin;
+        s.neighbors = Neighbors {
+            method,
+            count: neighbors,
+            rcut: Some(rcut),
+            cell_factor,
+            exact,
+            smooth_cutoff,
+            walls_count,
+            skin,
+        };
         s
     }
 

@@ -167,13 +167,8 @@ pub fn validate(s: &Scenario) -> Check {
             format!("the scene would hold about {est:.3e} particles; use a larger spacing"),
         );
     }
-    let rcut = s.resolved_rcut();
-    let cell = match n.method {
-        crate::neighbors::Method::Rcut => n.cell_factor * rcut,
-        crate::neighbors::Method::Knn | crate::neighbors::Method::KnnSmooth => {
-            n.cell_factor * crate::neighbors::radius_for_count(n.count, s.particle_volume())
-        }
-    };
+    // The cell edge the search will use (rcut's skin included).
+    let cell = s.neighbor_settings().cell_edge(s.particle_volume());
     let domain = s
         .domain
         .map(|d| (d.min, d.max))

@@ -370,3 +370,25 @@ fn bad_obstacles_name_the_key_and_the_fix() {
         &["probes.0.normal", "non-zero"],
     );
 }
+
+/// `sphlab panel --help` describes `--window-size` with its own sentence, and none of the
+/// hidden screenshot flags (the doc comment of `--screenshot` once sat above `--window-size`).
+#[test]
+fn panel_help_describes_the_window_size_alone() {
+    let (code, text) = sphlab(&["panel", "--help"]);
+    assert_eq!(code, 0, "{text}");
+    let at = text.find("--window-size").expect("--window-size is listed");
+    // The flag's line and its continuation lines, up to the next flag.
+    let mut lines = text[at..].lines();
+    let first = lines.next().unwrap_or_default().to_string();
+    let entry: String = std::iter::once(first)
+        .chain(
+            lines
+                .take_while(|l| !l.trim_start().starts_with('-'))
+                .map(str::to_string),
+        )
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(entry.contains("The window's size in points"), "{entry}");
+    assert!(!text.to_lowercase().contains("screenshot"), "{text}");
+}

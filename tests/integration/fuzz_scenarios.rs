@@ -268,3 +268,27 @@ fn the_binary_on_mutated_scenes_and_flags_exits_0_2_or_3() {
     let c = fuzz_binary(300, 2026);
     assert!(c[0] > 0 && c[2] > 0, "exits per code 0/1/2/3: {c:?}");
 }
+
+/// The loader's cell-count check uses the cell edge the search builds its grid with, rcut's
+/// skin included (it left the skin out, and refused a 6 m free tank at cell factor 0.5 whose
+/// grid is 546³ cells, below the 2·10⁸ limit): accepted with the default skin, refused
+/// without one (600³ cells).
+#[test]
+fn the_cell_count_check_uses_the_search_cell_edge() {
+    let scene = |skin: &str| {
+        let sets = vec![
+            "tank.max=[6.0, 6.0, 6.0]".to_string(),
+            "neighbors.cell_factor=0.5".to_string(),
+            format!("neighbors.skin={skin}"),
+        ];
+        scenario::load::from_str(sphlab::bench::validate::FREE_BLOB, "blob.toml", &sets)
+    };
+    let kept = scene("0.1").expect("546³ cells with the skin: accepted");
+    let edge = kept.neighbor_settings().cell_edge(kept.particle_volume());
+    assert!(
+        (edge / (0.55 * kept.resolved_rcut()) - 1.0).abs() < 1e-5,
+        "{edge}"
+    );
+    let e = scene("0").expect_err("600³ cells without a skin: refused");
+    assert!(e.to_string().contains("neighbors.cell_factor"), "{e}");
+}

@@ -359,3 +359,26 @@ fn the_panel_marks_a_combination_by_the_validation_matrix() {
         Some("knn-exact")
     );
 }
+
+/// Side by side, run B's scenario is run A's with B's neighbour settings
+/// (`Scenario::with_neighbor_settings`): every setting survives the round trip, the smoothed
+/// cut-off and the walls' count towards N among them (both were dropped, so B's reset and its
+/// recorded configuration lost them).
+#[test]
+fn run_b_keeps_every_neighbour_setting() {
+    let (s, _) = coarse_dam();
+    let mut st = s.neighbor_settings();
+    st.method = Method::Knn;
+    st.neighbors = 40;
+    st.cell_factor = 1.26;
+    st.exact = true;
+    st.smooth_cutoff = true;
+    st.walls_count = false;
+    st.skin = 0.2;
+    assert_ne!(
+        s.neighbor_settings(),
+        st,
+        "every setting differs from the scene's"
+    );
+    assert_eq!(s.with_neighbor_settings(st).neighbor_settings(), st);
+}

@@ -76,6 +76,33 @@ fn the_readme_is_short_and_reaches_every_study_document() {
     assert!(studies >= 10, "only {studies} study documents");
 }
 
+/// The results index lists each study once, in one table with its headline, command, commit
+/// and machine (it gave its study table twice, and the second copy's SPHERIC headline had
+/// gone stale).
+#[test]
+fn the_results_index_lists_each_study_once() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let index =
+        std::fs::read_to_string(root.join("benches/results/README.md")).expect("the results index");
+    let mut rows: std::collections::BTreeMap<String, usize> = Default::default();
+    for line in index.lines().filter(|l| l.starts_with("| [")) {
+        let target = relative_links(line)
+            .into_iter()
+            .next()
+            .expect("a study link");
+        *rows.entry(target).or_default() += 1;
+        let cells = line.split(" | ").count();
+        assert_eq!(
+            cells, 5,
+            "study, headline, command, commit, machine: {line}"
+        );
+    }
+    assert!(rows.len() >= 10, "only {} studies listed", rows.len());
+    for (study, n) in &rows {
+        assert_eq!(*n, 1, "{study} is listed {n} times");
+    }
+}
+
 #[test]
 fn every_relative_link_of_the_documents_exists() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
