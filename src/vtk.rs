@@ -239,13 +239,17 @@ impl Observer for VtkSeries {
         bincode::serialize(&(&self.clock, &self.frames)).expect("the series' state serialises")
     }
 
-    fn restore(&mut self, state: &[u8], _solver: &mut Solver) -> Result<(), String> {
+    fn restore(
+        &mut self,
+        state: &[u8],
+        _solver: &mut Solver,
+    ) -> Result<(), crate::driver::RestoreError> {
         let (clock, frames) = bincode::deserialize(state)
             .map_err(|e| format!("the ParaView series' saved state: {e}"))?;
         self.clock = clock;
         self.frames = frames;
         // Frames written after the checkpoint leave the index; the resumed run writes them
         // again.
-        self.write_index()
+        Ok(self.write_index()?)
     }
 }

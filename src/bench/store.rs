@@ -172,7 +172,7 @@ impl RunStore {
                     ..
                 } = c;
                 for (o, s) in observers.iter_mut().zip(&states) {
-                    o.restore(s, &mut solver)?;
+                    o.restore(s, &mut solver).map_err(|e| e.to_string())?;
                 }
                 eprintln!(
                     "sphlab: {key}: resuming at step {} (t = {:.4} s) from {}",

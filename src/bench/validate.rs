@@ -594,7 +594,11 @@ impl Observer for BlobWatch {
     fn save(&mut self) -> Vec<u8> {
         serde_json::to_vec(self).expect("serialises")
     }
-    fn restore(&mut self, state: &[u8], _solver: &mut Solver) -> Result<(), String> {
+    fn restore(
+        &mut self,
+        state: &[u8],
+        _solver: &mut Solver,
+    ) -> Result<(), crate::driver::RestoreError> {
         *self = serde_json::from_slice(state).map_err(|e| e.to_string())?;
         Ok(())
     }

@@ -217,7 +217,11 @@ impl Observer for Watch {
     fn save(&mut self) -> Vec<u8> {
         bincode::serialize(self).expect("the watch serialises")
     }
-    fn restore(&mut self, state: &[u8], _s: &mut Solver) -> Result<(), String> {
+    fn restore(
+        &mut self,
+        state: &[u8],
+        _s: &mut Solver,
+    ) -> Result<(), crate::driver::RestoreError> {
         *self = bincode::deserialize(state).map_err(|e| format!("the watch's saved state: {e}"))?;
         Ok(())
     }

@@ -444,7 +444,7 @@ pub fn run(args: RunArgs) -> Outcome {
             )));
         }
         if let Some(e) = checkpoints.as_ref().and_then(|c| c.error.clone()) {
-            return Err(Error::Failed(e));
+            return Err(Error::Failed(e.to_string()));
         }
         if outcome.interrupted {
             err!(

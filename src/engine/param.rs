@@ -313,17 +313,19 @@ impl Param {
     }
 
     /// Check a value against the range; `spacing` is the scene's dx.
-    pub fn check(&self, v: &Value, spacing: f64) -> Result<(), String> {
+    pub fn check(&self, v: &Value, spacing: f64) -> Result<(), ParamError> {
         let bad = |got: &dyn std::fmt::Display| {
-            Err(format!(
-                "must be {} (got {got}); {}",
-                self.range_words(),
-                self.description
-            ))
+            Err(ParamError::OutOfRange {
+                range: self.range_words(),
+                got: got.to_string(),
+                description: self.description,
+            })
         };
         match (&self.range, v) {
             (_, Value::Absent) => match self.default {
-                Fallback::Required => Err(format!("is required: {}", self.description)),
+                Fallback::Required => Err(ParamError::Required {
+                    description: self.description,
+                }),
                 _ => Ok(()),
             },
             (Range::Real { min, max, open_min }, v) => {
@@ -350,7 +352,7 @@ impl Param {
     }
 
     /// Parse a value typed by a person (`--set`'s right-hand side, a flag).
-    pub fn parse(&self, text: &str) -> Result<Value, String> {
+    pub fn parse(&self, text: &str) -> Result<Value, ParamError> {
         let t = text.trim().trim_matches('"');
         let v = match self.range {
             Range::Real { .. } => t.parse::<f64>().ok().map(Value::Real),
@@ -358,9 +360,54 @@ impl Param {
             Range::Flag => t.parse::<bool>().ok().map(Value::Flag),
             Range::Choice(_) => Some(Value::Choice(t.to_string())),
         };
-        v.ok_or_else(|| format!("`{text}` is not {}", self.range_words()))
+        v.ok_or_else(|| ParamError::NotParsed {
+            text: text.to_string(),
+            range: self.range_words(),
+        })
     }
 }
+
+/// Why a parameter's value was refused (the key is the caller's to name).
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamError {
+    /// A required key is absent.
+    Required {
+        /// The parameter's description.
+        description: &'static str,
+    },
+    /// A value outside the declared range.
+    OutOfRange {
+        /// The range in words ("a number, at least 0.5 and at most 4").
+        range: String,
+        /// The value given.
+        got: String,
+        /// The parameter's description.
+        description: &'static str,
+    },
+    /// Text that is not a value of the parameter's kind.
+    NotParsed {
+        /// The text given.
+        text: String,
+        /// The range in words.
+        range: String,
+    },
+}
+
+impl std::fmt::Display for ParamError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ParamError::Required { description } => write!(f, "is required: {description}"),
+            ParamError::OutOfRange {
+                range,
+                got,
+                description,
+            } => write!(f, "must be {range} (got {got}); {description}"),
+            ParamError::NotParsed { text, range } => write!(f, "`{text}` is not {range}"),
+        }
+    }
+}
+
+impl std::error::Error for ParamError {}
 
 pub(crate) fn num(v: f64) -> String {
     if v.abs() >= 1e4 || (v != 0.0 && v.abs() < 1e-3) {

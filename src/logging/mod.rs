@@ -549,7 +549,11 @@ impl Observer for RerunLogger {
         bincode::serialize(&s).expect("the logger's state serialises")
     }
 
-    fn restore(&mut self, state: &[u8], _solver: &mut Solver) -> Result<(), String> {
+    fn restore(
+        &mut self,
+        state: &[u8],
+        _solver: &mut Solver,
+    ) -> Result<(), crate::driver::RestoreError> {
         let s = SavedLogger::decode(state)?;
         self.state = s.state;
         // What was logged once lives in the part of the file the resumed run keeps; a run

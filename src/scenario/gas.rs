@@ -194,11 +194,11 @@ impl GasScenario {
             ("gas.courant", c.courant),
         ] {
             if let Some(v) = v {
-                p.set(key, &v.to_string())?;
+                p.set(key, &v.to_string()).map_err(|e| e.to_string())?;
             }
         }
         if let Some(e) = &c.energy_update {
-            p.set("gas.energy_update", e)?;
+            p.set("gas.energy_update", e).map_err(|e| e.to_string())?;
         }
         Ok(p)
     }

@@ -55,7 +55,8 @@ pub fn value(s: &Scenario, p: &Param) -> Value {
 pub fn check(s: &Scenario) -> Result<(), (String, String)> {
     let dx = s.spacing as f64;
     for (p, v) in values(s) {
-        p.check(&v, dx).map_err(|m| (p.key.to_string(), m))?;
+        p.check(&v, dx)
+            .map_err(|m| (p.key.to_string(), m.to_string()))?;
     }
     Ok(())
 }

@@ -3,7 +3,7 @@
 //! that keeps state between steps; damaged files are refused; `sphlab run --resume`
 //! continues the summary and the recording.
 
-use sphlab::driver::checkpoint::{self, Checkpoint, Checkpoints};
+use sphlab::driver::checkpoint::{self, Checkpoint, CheckpointError, Checkpoints, Invalid};
 use sphlab::driver::{Control, End, Observer, Series};
 use sphlab::scenario;
 use sphlab::solver::Solver;
@@ -164,15 +164,54 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
     let bytes = std::fs::read(&path).expect("reads");
     // Cut short, as a copy interrupted half-way leaves it.
     let e = Checkpoint::decode(&bytes[..bytes.len() / 2]).expect_err("cut short");
-    assert!(e.contains("damaged or cut short"), "{e}");
+    assert!(
+        matches!(
+            e,
+            CheckpointError::Invalid {
+                why: Invalid::Damaged,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("damaged or cut short"), "{e}");
     // One flipped bit in the body.
     let mut flipped = bytes.clone();
     flipped[100] ^= 4;
     let e = Checkpoint::decode(&flipped).expect_err("damaged");
-    assert!(e.contains("damaged or cut short"), "{e}");
+    assert!(
+        matches!(
+            e,
+            CheckpointError::Invalid {
+                why: Invalid::Damaged,
+                ..
+            }
+        ),
+        "{e}"
+    );
     // Not a checkpoint at all.
     let e = Checkpoint::decode(b"[scenario]\nname = \"x\"\n").expect_err("foreign");
-    assert!(e.contains("not a sphlab checkpoint"), "{e}");
+    assert!(
+        matches!(
+            e,
+            CheckpointError::Invalid {
+                why: Invalid::NoHeader,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("not a sphlab checkpoint"), "{e}");
+    // Read from a file, the error names it.
+    let foreign = dir.path().join("foreign.ckpt");
+    std::fs::write(&foreign, b"[scenario]\n").expect("writes");
+    let e = Checkpoint::read(&foreign).expect_err("foreign file");
+    assert!(
+        e.to_string()
+            .starts_with(&format!("`{}` is not", foreign.display())),
+        "{e}"
+    );
+    std::fs::remove_file(&foreign).expect("removes");
     // No temporary file is left beside it.
     let left: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").collect();
     assert_eq!(left.len(), 1);

@@ -21,7 +21,95 @@ use bincode::Options;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
+
+/// Why a checkpoint could not be written or read.
+#[derive(Clone, Debug)]
+pub enum CheckpointError {
+    /// The file (or its temporary twin, or its folder) could not be written.
+    Write {
+        /// The checkpoint's path.
+        path: PathBuf,
+        /// What the system said (shared, so that the error can be kept and cloned).
+        source: Arc<std::io::Error>,
+    },
+    /// The state could not be encoded.
+    Encode(String),
+    /// The file could not be read.
+    Read {
+        /// The checkpoint's path.
+        path: PathBuf,
+        /// What the system said.
+        source: Arc<std::io::Error>,
+    },
+    /// The bytes are not a checkpoint this build reads (`path`: the file, when known).
+    Invalid {
+        /// The file the bytes came from.
+        path: Option<PathBuf>,
+        /// What is wrong with them.
+        why: Invalid,
+    },
+}
+
+/// What is wrong with the bytes of a would-be checkpoint.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Invalid {
+    /// No `SPHLABCK` header.
+    NoHeader,
+    /// Another format version than this build's.
+    Format(u32),
+    /// The length or the checksum does not match: cut short or damaged.
+    Damaged,
+    /// The body does not decode (another build's layout).
+    Decode(String),
+}
+
+impl std::fmt::Display for Invalid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Invalid::NoHeader => write!(f, "is not a sphlab checkpoint (no SPHLABCK header)"),
+            Invalid::Format(found) => write!(
+                f,
+                "is a checkpoint of format {found}; this build reads format {FORMAT}: resume it with the sphlab that wrote it"
+            ),
+            Invalid::Damaged => write!(
+                f,
+                "is damaged or cut short (its length or checksum does not match)"
+            ),
+            Invalid::Decode(e) => {
+                write!(
+                    f,
+                    "cannot be decoded ({e}); it was written by another build"
+                )
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for CheckpointError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CheckpointError::Write { path, source } => write!(
+                f,
+                "cannot write the checkpoint `{}`: {source}",
+                path.display()
+            ),
+            CheckpointError::Encode(e) => write!(f, "cannot encode the checkpoint: {e}"),
+            CheckpointError::Read { path, source } => {
+                write!(
+                    f,
+                    "cannot read the checkpoint `{}`: {source}",
+                    path.display()
+                )
+            }
+            CheckpointError::Invalid { path: Some(p), why } => write!(f, "`{}` {why}", p.display()),
+            CheckpointError::Invalid { path: None, why } => write!(f, "{why}"),
+        }
+    }
+}
+
+impl std::error::Error for CheckpointError {}
 
 const MAGIC: &[u8; 8] = b"SPHLABCK";
 /// Bumped whenever a saved type changes shape or meaning (format 4: rcut's pair cache may be
@@ -74,7 +162,7 @@ struct CheckpointRef<'a> {
 }
 
 /// Write `body` atomically to `path`: a temporary file beside it, synced, renamed over it.
-fn write_atomically(path: &Path, body: &[u8]) -> Result<u64, String> {
+fn write_atomically(path: &Path, body: &[u8]) -> Result<u64, CheckpointError> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = PathBuf::from(tmp);
@@ -97,7 +185,10 @@ fn write_atomically(path: &Path, body: &[u8]) -> Result<u64, String> {
     };
     write().map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        format!("cannot write the checkpoint `{}`: {e}", path.display())
+        CheckpointError::Write {
+            path: path.to_path_buf(),
+            source: Arc::new(e),
+        }
     })?;
     Ok((MAGIC.len() + 4 + body.len() + 16) as u64)
 }
@@ -105,7 +196,7 @@ fn write_atomically(path: &Path, body: &[u8]) -> Result<u64, String> {
 impl Checkpoint {
     /// Write atomically to `path` (a temporary file beside it, synced, renamed over it).
     /// Returns the bytes written.
-    pub fn write(&self, path: &Path) -> Result<u64, String> {
+    pub fn write(&self, path: &Path) -> Result<u64, CheckpointError> {
         let r = CheckpointRef {
             solver: &self.solver,
             series: &self.series,
@@ -117,40 +208,46 @@ impl Checkpoint {
         };
         let body = options()
             .serialize(&r)
-            .map_err(|e| format!("cannot encode the checkpoint: {e}"))?;
+            .map_err(|e| CheckpointError::Encode(e.to_string()))?;
         write_atomically(path, &body)
     }
 
     /// Read a checkpoint written by [`Checkpoint::write`].
-    pub fn read(path: &Path) -> Result<Checkpoint, String> {
-        let name = path.display();
-        let bytes =
-            std::fs::read(path).map_err(|e| format!("cannot read the checkpoint `{name}`: {e}"))?;
-        Self::decode(&bytes).map_err(|e| format!("`{name}` {e}"))
+    pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
+        let bytes = std::fs::read(path).map_err(|e| CheckpointError::Read {
+            path: path.to_path_buf(),
+            source: Arc::new(e),
+        })?;
+        Self::decode(&bytes).map_err(|e| match e {
+            CheckpointError::Invalid { path: None, why } => CheckpointError::Invalid {
+                path: Some(path.to_path_buf()),
+                why,
+            },
+            other => other,
+        })
     }
 
     /// Decode the bytes of a checkpoint file.
-    pub fn decode(bytes: &[u8]) -> Result<Checkpoint, String> {
+    pub fn decode(bytes: &[u8]) -> Result<Checkpoint, CheckpointError> {
+        let invalid = |why| CheckpointError::Invalid { path: None, why };
         let head = MAGIC.len() + 4;
         if bytes.len() < head + 16 || &bytes[..MAGIC.len()] != MAGIC {
-            return Err("is not a sphlab checkpoint (no SPHLABCK header)".into());
+            return Err(invalid(Invalid::NoHeader));
         }
         let format = u32::from_le_bytes(bytes[MAGIC.len()..head].try_into().expect("4 bytes"));
         if format != FORMAT {
-            return Err(format!(
-                "is a checkpoint of format {format}; this build reads format {FORMAT}: resume it with the sphlab that wrote it"
-            ));
+            return Err(invalid(Invalid::Format(format)));
         }
         let tail = bytes.len() - 16;
         let len = u64::from_le_bytes(bytes[tail..tail + 8].try_into().expect("8 bytes"));
         let hash = u64::from_le_bytes(bytes[tail + 8..].try_into().expect("8 bytes"));
         let body = &bytes[head..tail];
         if len != body.len() as u64 || hash != fnv1a(body) {
-            return Err("is damaged or cut short (its length or checksum does not match)".into());
+            return Err(invalid(Invalid::Damaged));
         }
         options()
             .deserialize(body)
-            .map_err(|e| format!("cannot be decoded ({e}); it was written by another build"))
+            .map_err(|e| invalid(Invalid::Decode(e.to_string())))
     }
 }
 
@@ -168,7 +265,7 @@ pub struct Checkpoints {
     /// Checkpoints written so far.
     pub written: u64,
     /// The first write that failed (the run goes on; the caller reports it).
-    pub error: Option<String>,
+    pub error: Option<CheckpointError>,
     /// Wall seconds of the run's earlier parts (a resumed run's checkpoint's `wall`).
     pub wall_before: f64,
     last: Instant,
@@ -227,7 +324,7 @@ impl Checkpoints {
         };
         let written = options()
             .serialize(&r)
-            .map_err(|e| format!("cannot encode the checkpoint: {e}"))
+            .map_err(|e| CheckpointError::Encode(e.to_string()))
             .and_then(|body| write_atomically(&self.path, &body));
         match written {
             Ok(_) => self.written += 1,

@@ -45,8 +45,27 @@ pub trait Observer {
     }
     /// Take up the state `save` gave, instead of `started`, when a run resumes from a
     /// checkpoint.
-    fn restore(&mut self, _state: &[u8], _solver: &mut Solver) -> Result<(), String> {
+    fn restore(&mut self, _state: &[u8], _solver: &mut Solver) -> Result<(), RestoreError> {
         Ok(())
+    }
+}
+
+/// Why an observer could not take up the state it saved in a checkpoint: the observer's own
+/// account (observers live in the front ends, which word it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RestoreError(pub String);
+
+impl std::fmt::Display for RestoreError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for RestoreError {}
+
+impl From<String> for RestoreError {
+    fn from(s: String) -> Self {
+        RestoreError(s)
     }
 }
 

@@ -141,34 +141,38 @@ impl Default for GasParams {
 impl GasParams {
     /// Set the parameter `key` (a key of [`ALL`]) to `value` (a number, or a choice's name),
     /// checked against its declaration.
-    pub fn set(&mut self, key: &str, value: &str) -> Result<(), String> {
-        let p = ALL.iter().find(|p| p.key == key).ok_or_else(|| {
-            let keys: Vec<&str> = ALL.iter().map(|p| p.key).collect();
-            format!("unknown gas key `{key}`: the keys are {}", keys.join(", "))
-        })?;
+    pub fn set(&mut self, key: &str, value: &str) -> Result<(), GasParamError> {
+        let p = ALL
+            .iter()
+            .find(|p| p.key == key)
+            .ok_or_else(|| GasParamError::UnknownKey(key.to_string()))?;
         let value = value.trim().trim_matches('"');
         match p.range {
             Range::Choice(choices) => {
                 if !choices.iter().any(|c| c.name == value) {
-                    let names: Vec<&str> = choices.iter().map(|c| c.name).collect();
-                    return Err(format!(
-                        "`{key}` = \"{value}\": use one of {}",
-                        names.join(", ")
-                    ));
+                    return Err(GasParamError::NotAChoice {
+                        key: p.key,
+                        value: value.to_string(),
+                        choices: choices.iter().map(|c| c.name).collect(),
+                    });
                 }
                 self.corrected_energy = value == "corrected";
                 Ok(())
             }
             Range::Real { min, max, open_min } => {
-                let x: f64 = value
-                    .parse()
-                    .map_err(|_| format!("`{key}` = {value}: give a number"))?;
+                let x: f64 = value.parse().map_err(|_| GasParamError::NotANumber {
+                    key: p.key,
+                    value: value.to_string(),
+                })?;
                 let low = if open_min { x <= min } else { x < min };
                 if low || x > max || !x.is_finite() {
-                    let open = if open_min { "(" } else { "[" };
-                    return Err(format!(
-                        "`{key}` = {x} is out of range: give a value in {open}{min}, {max}]"
-                    ));
+                    return Err(GasParamError::OutOfRange {
+                        key: p.key,
+                        value: x,
+                        open_min,
+                        min,
+                        max,
+                    });
                 }
                 let v = x as f32;
                 match key {
@@ -185,3 +189,80 @@ impl GasParams {
         }
     }
 }
+
+/// Why a `gas` key was refused.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GasParamError {
+    /// No gas parameter has this key.
+    UnknownKey(String),
+    /// A choice's value that is none of its names.
+    NotAChoice {
+        /// The key.
+        key: &'static str,
+        /// The value given.
+        value: String,
+        /// The names it may take.
+        choices: Vec<&'static str>,
+    },
+    /// A real parameter's value that is not a number.
+    NotANumber {
+        /// The key.
+        key: &'static str,
+        /// The value given.
+        value: String,
+    },
+    /// A number outside the declared range.
+    OutOfRange {
+        /// The key.
+        key: &'static str,
+        /// The value given.
+        value: f64,
+        /// Whether the lower bound is excluded.
+        open_min: bool,
+        /// The bounds.
+        min: f64,
+        max: f64,
+    },
+}
+
+impl std::fmt::Display for GasParamError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GasParamError::UnknownKey(key) => {
+                let keys: Vec<&str> = ALL.iter().map(|p| p.key).collect();
+                write!(
+                    f,
+                    "unknown gas key `{key}`: the keys are {}",
+                    keys.join(", ")
+                )
+            }
+            GasParamError::NotAChoice {
+                key,
+                value,
+                choices,
+            } => write!(
+                f,
+                "`{key}` = \"{value}\": use one of {}",
+                choices.join(", ")
+            ),
+            GasParamError::NotANumber { key, value } => {
+                write!(f, "`{key}` = {value}: give a number")
+            }
+            GasParamError::OutOfRange {
+                key,
+                value,
+                open_min,
+                min,
+                max,
+            } => {
+                let open = if *open_min { "(" } else { "[" };
+                write!(
+                    f,
+                    "`{key}` = {value} is out of range: give a value in {open}{min}, {max}]"
+                )
+            }
+        }
+    }
+}
+
+impl std::error::Error for GasParamError {}

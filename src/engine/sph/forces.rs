@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::diffusion::{self, DensityDiffusion, Diffusion};
 use super::kernel::{CubicSpline, Kernel, KernelKind, WendlandC2};
+use super::pair;
 use super::tiles::{self, PairLoops};
 use super::timestep::StepBounds;
 use super::{Scheme, Slip, SphParams, eos};
@@ -526,7 +527,7 @@ pub(crate) fn density_rate<P: PairKernel, D: Diffusion, const CACHED: bool>(
                     gij
                 };
                 // v_ij·∇W_ij with ∇W_ij = rij·g.
-                d += m * (vi - vel[j]).dot(rij) * gij;
+                d += pair::continuity(m, (vi - vel[j]).dot(rij), gij);
                 if diffuse {
                     let h = k.h(ci, || cutoff[j]);
                     d += diffusion.term(drow, i, j, rhoi, b.w, -rij, gij, h, dc, m);
@@ -575,28 +576,6 @@ pub(crate) fn fluid_forces<P: PairKernel>(
     b
 }
 
-/// The Riemann solver's wall term of a fluid–wall pair (SPHinXsys' `Contact<Wall>`): the
-/// pressure sum `p_i + p_w` along `∇_i W_ij`, and the pressure jump of
-/// the approach along the wall's inward normal n, `ΔU = −2 v_i·n` (walls at rest), along n
-/// with the gradient's magnitude. Returns `(f_p, f_d)`: the acceleration is
-/// `−∇_i W_ij·f_p − n·f_d`. `sn = 2 v_i·n`, `rg = r_ij·g_ij = dW/dr`.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn riemann_wall(
-    m: f32,
-    pij: f32,
-    sn: f32,
-    rhoi: f32,
-    rhoj: f32,
-    rg: f32,
-    rho0: f32,
-    c0: f32,
-) -> (f32, f32) {
-    let inv = m / (rhoi * rhoj);
-    let jump = super::zhang2017::pressure_jump(-sn, rho0, c0);
-    (pij * inv, jump * inv * rg)
-}
-
 /// No-slip walls with laminar viscosity: Morris et al.'s term for each fluid–wall pair with the
 /// wall velocity `wall_vel[j]` (indexed like the particles) of Adami et al. (`2v_wall − ṽ`), which makes the fluid
 /// velocity vanish at the wall face. One code for every [`PairLoops`]: wall pairs are few.
@@ -635,11 +614,8 @@ fn wall_viscosity<P: PairKernel>(
                     let r = r2.sqrt();
                     k.dw(r, ci, cutoff[j]) / r
                 };
-                let rhoj = xb.w;
                 let h = k.h(ci, || cutoff[j]);
-                let eps = 0.01 * h * h;
-                let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * (r2 * gij) / (r2 + eps);
-                sum += (vi - wall_vel[j]) * s;
+                sum += (vi - wall_vel[j]) * pair::laminar(m, nu, rhoi, xb.w, r2 * gij, r2, h);
             }
             *a += sum;
         });
@@ -705,39 +681,31 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
                 // normal part of i's velocity is relative (no tangential drag).
                 let sn = if wall { 2.0 * vi.dot(xyz(vb)) } else { 0.0 };
                 let vij = if wall { xyz(vb) * sn } else { vi - xyz(vb) };
-                let vr = vij.dot(rij);
-                let h = k.h(ci, || cutoff[j]);
-                let eps = 0.01 * h * h;
+                let q = pair::Pair {
+                    rhoi,
+                    rhoj,
+                    pi_term,
+                    pj_term: vb.w,
+                    r2,
+                    vr: vij.dot(rij),
+                    h: k.h(ci, || cutoff[j]),
+                };
                 if RIEMANN && wall {
-                    let pij = pi_term * rhoi * rhoi + vb.w * rhoj * rhoj;
-                    let (fp, fd) = riemann_wall(m, pij, sn, rhoi, rhoj, r2.sqrt() * gij, rho0, c0);
+                    let pij = pair::pressure_sum(q);
+                    let (fp, fd) =
+                        pair::riemann_wall(m, pij, sn, rhoi, rhoj, r2.sqrt() * gij, rho0, c0);
                     a -= grad * fp + xyz(vb) * fd;
                     continue;
                 }
                 let coef = if RIEMANN {
-                    // 2P*/(ρ_i ρ_j): p = (p/ρ²)·ρ² from the packed fields; the
-                    // pair approaches when U_L − U_R = −v_ij·x_ij/r > 0.
-                    let pij = pi_term * rhoi * rhoi + vb.w * rhoj * rhoj;
-                    let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
-                    (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
+                    pair::riemann(q, rho0, c0)
                 } else {
-                    // Symmetric pressure gradient (conserves momentum pairwise).
-                    let mut coef = pi_term + vb.w;
-                    // Monaghan artificial viscosity, acting only on approaching
-                    // pairs (min instead of a branch: the sign of vr is
-                    // unpredictable).
-                    if alpha > 0.0 {
-                        // One division: μ_ij = h·min(v·x, 0)/(r² + ε) over ρ̄_ij.
-                        let den = (r2 + eps) * (0.5 * (rhoi + rhoj));
-                        coef += -alpha * c0 * (h * vr.min(0.0)) / den;
-                    }
-                    coef
+                    pair::delta_sph(q, alpha, c0)
                 };
                 a -= grad * (m * coef);
-                // Laminar viscosity (Morris et al. 1997); walls: `wall_viscosity`.
+                // Laminar viscosity; walls: `wall_viscosity`.
                 if nu > 0.0 && !wall {
-                    let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * rij.dot(grad) / (r2 + eps);
-                    a += vij * s;
+                    a += vij * pair::laminar(m, nu, rhoi, rhoj, rij.dot(grad), r2, q.h);
                 }
             }
         }

@@ -10,6 +10,7 @@ pub(crate) mod grad_h;
 pub mod kernel;
 pub mod lind2012;
 pub mod monaghan1997;
+pub(crate) mod pair;
 pub(crate) mod params;
 pub mod price2008;
 pub mod springel2002;

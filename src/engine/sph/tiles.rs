@@ -12,9 +12,9 @@
 //! [`super::forces`] stay as the reference: they sum each row's terms one after the other,
 //! so the tiled sums differ from them by round-off (the tests state the tolerance).
 //!
-//! The lane arithmetic repeats the reference's expression by expression; any change to one
-//! must be made to the other (`tests/integration/pair_loops.rs` compares them for every
-//! option).
+//! Each pair term is written once, in [`super::pair`] (and the diffusion forms in
+//! [`super::diffusion`]): both loops call it, and keep only their gathering, masking and
+//! summation order (`tests/integration/pair_loops.rs` compares them for every option).
 
 // The lane loops index several tile arrays with one lane number.
 #![allow(clippy::needless_range_loop)]
@@ -22,6 +22,7 @@
 use super::diffusion::Diffusion;
 use super::forces::{Continuity, Packed, PairKernel, Partners, Support, self_weight};
 use super::kernel::KernelKind;
+use super::pair;
 use glam::{Vec3A, Vec4};
 use serde::{Deserialize, Serialize};
 
@@ -1175,7 +1176,7 @@ impl<P: PairKernel, D: Diffusion, const CACHED: bool> DensityRate<'_, P, D, CACH
             };
             g[l] = gij;
             let dv = ((vi.x - t.u[l]) * rx + (vi.y - t.v[l]) * ry) + (vi.z - t.s[l]) * rz;
-            let mut term = m * dv * gij;
+            let mut term = pair::continuity(m, dv, gij);
             if DIFFUSE {
                 let h = self.k.h(ci, || t.c[l]);
                 let j = t.idx[l] as usize;
@@ -1311,13 +1312,19 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
             } else {
                 (vi.x - t.u[l], vi.y - t.v[l], vi.z - t.s[l])
             };
-            let vr = (wx * rx + wy * ry) + wz * rz;
-            let h = self.k.h(ci, || t.c[l]);
-            let eps = 0.01 * h * h;
+            let q = pair::Pair {
+                rhoi,
+                rhoj,
+                pi_term,
+                pj_term: t.q[l],
+                r2,
+                vr: (wx * rx + wy * ry) + wz * rz,
+                h: self.k.h(ci, || t.c[l]),
+            };
             let (mut fx, mut fy, mut fz) = if RIEMANN && MIRRORED {
-                let pij = pi_term * rhoi * rhoi + t.q[l] * rhoj * rhoj;
+                let pij = pair::pressure_sum(q);
                 let rg = r2.sqrt() * gij;
-                let (fp, fd) = super::forces::riemann_wall(m, pij, sn, rhoi, rhoj, rg, rho0, c0);
+                let (fp, fd) = pair::riemann_wall(m, pij, sn, rhoi, rhoj, rg, rho0, c0);
                 (
                     -(gx * fp + t.u[l] * fd),
                     -(gy * fp + t.v[l] * fd),
@@ -1325,24 +1332,16 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
                 )
             } else {
                 let coef = if RIEMANN {
-                    let pij = pi_term * rhoi * rhoi + t.q[l] * rhoj * rhoj;
-                    let du = if r2 > 0.0 { -vr / r2.sqrt() } else { 0.0 };
-                    (pij + super::zhang2017::pressure_jump(du, rho0, c0)) / (rhoi * rhoj)
+                    pair::riemann(q, rho0, c0)
                 } else {
-                    let mut coef = pi_term + t.q[l];
-                    if alpha > 0.0 {
-                        // One division: μ_ij = h·min(v·x, 0)/(r² + ε) over ρ̄_ij.
-                        let den = (r2 + eps) * (0.5 * (rhoi + rhoj));
-                        coef += -alpha * c0 * (h * vr.min(0.0)) / den;
-                    }
-                    coef
+                    pair::delta_sph(q, alpha, c0)
                 };
                 let f = m * coef;
                 (-(gx * f), -(gy * f), -(gz * f))
             };
             if VISCOUS {
-                let s = m * nu * (rhoi + rhoj) / (rhoi * rhoj) * ((rx * gx + ry * gy) + rz * gz)
-                    / (r2 + eps);
+                let xg = (rx * gx + ry * gy) + rz * gz;
+                let s = pair::laminar(m, nu, rhoi, rhoj, xg, r2, q.h);
                 fx += wx * s;
                 fy += wy * s;
                 fz += wz * s;
