@@ -1,40 +1,16 @@
 //! `sphlab compare`: two solvers from the identical initial state, in lockstep, logged into
 //! one recording under two names (the paper's side-by-side figures in one window).
 
-use super::run::print_phase_table;
 use super::setup::{check_memory, check_solver};
-use super::{LogArgs, SolverArgs, summary};
+use super::summary::print_phase_table;
+use super::{CompareArgs, summary};
 use crate::driver::{self, Control, Lane, Series};
 use crate::exit::{Error, Outcome, bad_input};
 use crate::logging::{self, RerunLogger};
 use crate::scenario::{self, Scenario};
 use crate::signals;
 use crate::solver::Solver;
-use clap::Args;
 use std::time::Instant;
-
-/// Arguments of `sphlab compare`.
-#[derive(Args, Debug)]
-pub struct CompareArgs {
-    /// Scenario and the options both runs share.
-    #[command(flatten)]
-    pub solver: SolverArgs,
-    /// Settings of run A as KEY=VALUE pairs separated by commas (default: method=rcut).
-    /// Keys are scenario keys (`neighbors.cell_factor`) or their short names (method, n,
-    /// rcut, cell_factor, exact, kernel, diffusion, slip, c, cfl, …: `sphlab params` lists
-    /// them); `name=` sets the entity name.
-    #[arg(long, value_name = "KEY=VALUE,...", default_value = "method=rcut")]
-    pub a: String,
-    /// Settings of run B, as for --a (default: method=knn).
-    #[arg(long, value_name = "KEY=VALUE,...", default_value = "method=knn")]
-    pub b: String,
-    /// End, threads and summary file ({"a": …, "b": …, "kinetic_energy_max_rel_diff": …}).
-    #[command(flatten)]
-    pub control: super::ControlArgs,
-    /// Where and how to log.
-    #[command(flatten)]
-    pub log: LogArgs,
-}
 
 /// Split `a=1,b=[0,1],c=x` at the commas outside brackets.
 fn split_pairs(s: &str) -> Vec<String> {

@@ -3,9 +3,8 @@
 //! errors against the exact solution at the end, a recording (particles coloured by
 //! density, energies, phase times) and a JSON summary.
 
-use super::compare::CompareArgs;
 use super::setup::thread_pool;
-use super::{LogArgs, RunArgs};
+use super::{CompareArgs, LogArgs, RunArgs};
 use crate::bench::compressible::{SOD_WINDOW, sedov_shock_radius, sod_errors};
 use crate::exit::{Error, Outcome, bad_input};
 use crate::gas::{GasError, GasSolver};

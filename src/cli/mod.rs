@@ -52,7 +52,7 @@ pub enum Command {
     /// and report the five phase times.
     Run(RunArgs),
     /// Run two solvers from the same initial state in lockstep and log both side by side.
-    Compare(compare::CompareArgs),
+    Compare(CompareArgs),
     /// Benchmarks that reproduce the paper's figures.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -178,6 +178,29 @@ impl Args for ParamFlags {
     fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
         Self::augment_args(cmd)
     }
+}
+
+/// Arguments of `sphlab compare`.
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// Scenario and the options both runs share.
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// Settings of run A as KEY=VALUE pairs separated by commas (default: method=rcut).
+    /// Keys are scenario keys (`neighbors.cell_factor`) or their short names (method, n,
+    /// rcut, cell_factor, exact, kernel, diffusion, slip, c, cfl, …: `sphlab params` lists
+    /// them); `name=` sets the entity name.
+    #[arg(long, value_name = "KEY=VALUE,...", default_value = "method=rcut")]
+    pub a: String,
+    /// Settings of run B, as for --a (default: method=knn).
+    #[arg(long, value_name = "KEY=VALUE,...", default_value = "method=knn")]
+    pub b: String,
+    /// End, threads and summary file ({"a": …, "b": …, "kinetic_energy_max_rel_diff": …}).
+    #[command(flatten)]
+    pub control: ControlArgs,
+    /// Where and how to log.
+    #[command(flatten)]
+    pub log: LogArgs,
 }
 
 /// Arguments of `sphlab run`.

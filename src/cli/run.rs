@@ -3,6 +3,7 @@
 use super::setup::{
     check_memory, check_solver, check_writable, end_of, load_scenario, thread_pool,
 };
+use super::summary::print_phase_table;
 use super::{LogArgs, RunArgs, summary};
 use crate::driver::checkpoint::{self, Checkpoint, Checkpoints};
 use crate::driver::{self, Control, End, Series};
@@ -16,35 +17,6 @@ use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Print the five phases: total seconds, ms per step and share.
-pub fn print_phase_table(solver: &Solver) {
-    let steps = solver.step.max(1) as f64;
-    let total = solver.totals.total().max(1e-300);
-    out!(
-        "{:<14} {:>10} {:>12} {:>7}",
-        "phase",
-        "total s",
-        "ms/step",
-        "share"
-    );
-    for (ph, t) in solver.totals.iter() {
-        out!(
-            "{:<14} {:>10.3} {:>12.4} {:>6.1}%",
-            ph.name(),
-            t,
-            1e3 * t / steps,
-            100.0 * t / total
-        );
-    }
-    out!(
-        "{:<14} {:>10.3} {:>12.4} {:>6.1}%",
-        "total",
-        total,
-        1e3 * total / steps,
-        100.0
-    );
-}
 
 /// What a checkpoint of `sphlab run` keeps of the command line, to rebuild the run.
 #[derive(Debug, Serialize, Deserialize)]

@@ -1,4 +1,5 @@
-//! The JSON summary written by `--summary` (its schema is documented in README.md).
+//! What a run reports when it ends: the JSON summary written by `--summary` (its schema is
+//! documented in README.md) and the table of the five phases.
 
 use crate::driver::{Outcome, Series};
 use crate::scenario::Scenario;
@@ -87,4 +88,33 @@ pub fn summary(
         "final": *solver.stats(),
         "series": ser,
     })
+}
+
+/// Print the five phases: total seconds, ms per step and share.
+pub fn print_phase_table(solver: &Solver) {
+    let steps = solver.step.max(1) as f64;
+    let total = solver.totals.total().max(1e-300);
+    out!(
+        "{:<14} {:>10} {:>12} {:>7}",
+        "phase",
+        "total s",
+        "ms/step",
+        "share"
+    );
+    for (ph, t) in solver.totals.iter() {
+        out!(
+            "{:<14} {:>10.3} {:>12.4} {:>6.1}%",
+            ph.name(),
+            t,
+            1e3 * t / steps,
+            100.0 * t / total
+        );
+    }
+    out!(
+        "{:<14} {:>10.3} {:>12.4} {:>6.1}%",
+        "total",
+        total,
+        1e3 * total / steps,
+        100.0
+    );
 }

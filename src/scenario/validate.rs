@@ -2,7 +2,9 @@
 //! well-formed. Each failure names the key and what is expected.
 
 use super::{Obstacle, Scenario};
+use crate::params::{Param, Value};
 use crate::solver::Probe;
+use serde::Deserialize;
 
 type Check = Result<(), (String, String)>;
 
@@ -34,13 +36,64 @@ fn ordered(key: &str, min: [f32; 3], max: [f32; 3]) -> Check {
 /// Largest particle count accepted before memory is estimated at all.
 pub const MAX_PARTICLES: f64 = 2.0e8;
 
+/// Check every parameter of a scenario against its declaration.
+pub fn check(s: &Scenario) -> Result<(), (String, String)> {
+    let dx = s.spacing as f64;
+    for (p, v) in super::keys::values(s) {
+        p.check(&v, dx)
+            .map_err(|m| (p.key.to_string(), m.to_string()))?;
+    }
+    Ok(())
+}
+
+/// The scenario with some parameters changed, checked against their declarations and the
+/// scenario's cross-checks.
+pub fn with(s: &Scenario, changes: &[(&Param, Value)]) -> Result<Scenario, String> {
+    let mut root = super::keys::as_toml(s);
+    for (p, v) in changes {
+        p.check(v, s.spacing as f64)
+            .map_err(|m| format!("{}: {m}", p.key))?;
+        let parts: Vec<&str> = p.key.split('.').collect();
+        let (last, path) = parts.split_last().expect("keys are not empty");
+        let mut cur = &mut root;
+        for part in path {
+            cur = cur
+                .as_table_mut()
+                .expect("scenario sections are tables")
+                .entry(part.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        }
+        let table = cur.as_table_mut().expect("scenario sections are tables");
+        match v {
+            Value::Absent => {
+                table.remove(*last);
+            }
+            Value::Real(x) => {
+                table.insert(last.to_string(), toml::Value::Float(*x));
+            }
+            Value::Integer(x) => {
+                table.insert(last.to_string(), toml::Value::Integer(*x));
+            }
+            Value::Flag(b) => {
+                table.insert(last.to_string(), toml::Value::Boolean(*b));
+            }
+            Value::Choice(c) => {
+                table.insert(last.to_string(), toml::Value::String(c.clone()));
+            }
+        }
+    }
+    let out: Scenario = Scenario::deserialize(root).map_err(|e| e.message().to_string())?;
+    validate(&out).map_err(|(k, m)| format!("{k}: {m}"))?;
+    Ok(out)
+}
+
 /// Validate a scenario; on failure return the key and the message.
 pub fn validate(s: &Scenario) -> Check {
     if s.name.trim().is_empty() {
         return fail("name", "must not be empty");
     }
     // Every registered parameter against its declared range first.
-    super::keys::check(s)?;
+    check(s)?;
     // The grad-h terms differentiate rcut_i = |x_i − x_k(i)|, the distance to the N-th
     // neighbour; a smoothed cut-off is a mean over the neighbours, whose derivative they
     // do not have.
@@ -307,4 +360,75 @@ fn obstacles(s: &Scenario) -> Check {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::keys::{value, values};
+    use super::*;
+    use crate::params::{ALL, Range, Value};
+    use crate::params::{ALPHA, CELL_FACTOR, CFL, Fallback, SPEED_OF_SOUND};
+
+    fn scenario() -> Scenario {
+        crate::scenario::load(std::path::Path::new("scenarios/dam_break.toml"), &[]).unwrap()
+    }
+
+    #[test]
+    fn every_key_exists_in_the_scenario_types_with_the_declared_default() {
+        // A scenario file that gives only the required keys: every other parameter must
+        // come out at the registry's default.
+        let text = "name = \"t\"\nspacing = 0.05\n[tank]\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n\
+                    [[blocks]]\nmin = [0, 0, 0]\nmax = [0.5, 0.5, 0.5]\n[time]\nend = 1.0\n";
+        let s = crate::scenario::load::from_str(text, "t.toml", &[]).unwrap();
+        for (p, v) in values(&s) {
+            let expected = match p.default {
+                Fallback::Real(x) => Value::Real(x),
+                Fallback::Integer(x) => Value::Integer(x),
+                Fallback::Flag(b) => Value::Flag(b),
+                Fallback::Choice(c) => Value::Choice(c.into()),
+                Fallback::Derived(_) => Value::Absent,
+                Fallback::Required => continue,
+            };
+            match (&v, &expected) {
+                (Value::Real(a), Value::Real(b)) => {
+                    assert!((a - b).abs() <= 1e-6 * b.abs(), "{}: {a} vs {b}", p.key)
+                }
+                _ => assert_eq!(v, expected, "{}", p.key),
+            }
+            assert!(p.check(&v, 0.05).is_ok(), "{} default out of range", p.key);
+        }
+    }
+
+    #[test]
+    fn every_choice_is_a_valid_value() {
+        let s = scenario();
+        for p in ALL {
+            if let Range::Choice(cs) = p.range {
+                for c in cs {
+                    let t = with(&s, &[(p, Value::Choice(c.name.into()))])
+                        .unwrap_or_else(|e| panic!("{} = {}: {e}", p.key, c.name));
+                    assert_eq!(value(&t, p), Value::Choice(c.name.into()));
+                }
+                assert!(with(&s, &[(p, Value::Choice("no-such".into()))]).is_err());
+            }
+        }
+    }
+
+    #[test]
+    fn ranges_are_enforced_by_validation() {
+        let s = scenario();
+        for p in ALL {
+            if let Range::Real { max, .. } = p.range {
+                let over = Value::Real(max * 1.5 + 1.0);
+                assert!(with(&s, &[(p, over)]).is_err(), "{} above its range", p.key);
+            }
+        }
+        // The boundaries named in the registry are the ones validation applies.
+        assert!(with(&s, &[(&CFL, Value::Real(2.0))]).is_ok());
+        assert!(with(&s, &[(&CFL, Value::Real(2.01))]).is_err());
+        assert!(with(&s, &[(&CELL_FACTOR, Value::Real(0.5))]).is_ok());
+        assert!(with(&s, &[(&CELL_FACTOR, Value::Real(0.49))]).is_err());
+        assert!(with(&s, &[(&ALPHA, Value::Real(0.0))]).is_ok());
+        assert!(with(&s, &[(&SPEED_OF_SOUND, Value::Real(0.0))]).is_err());
+    }
 }

@@ -238,3 +238,188 @@ fn the_engine_crate_depends_on_no_front_end() {
         );
     }
 }
+
+/// The sibling modules a module of a folder names (`super::name`, `crate::path::name`, or a
+/// name inside `super::{…}`), comments left out. `prefix` is the folder's path from the crate
+/// root (`sph` for `src/engine/sph`, `ui::worker` for `src/ui/worker`).
+fn sibling_uses(text: &str, prefix: &str, siblings: &[String]) -> Vec<String> {
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let code = line.split("//").next().unwrap_or("");
+        let mut names: Vec<&str> = Vec::new();
+        for pat in ["super::".to_string(), format!("crate::{prefix}::")] {
+            for (k, _) in code.match_indices(pat.as_str()) {
+                let rest = &code[k + pat.len()..];
+                if let Some(inner) = rest.strip_prefix('{') {
+                    names.extend(inner.split([',', '}']).map(|p| p.trim()));
+                } else {
+                    names.push(rest);
+                }
+            }
+        }
+        for n in names {
+            let name: String = n
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
+            if siblings.contains(&name) && !out.contains(&name) {
+                out.push(name);
+            }
+        }
+    }
+    out
+}
+
+/// The modules of one folder (files other than `mod.rs`, and sub-folders with a `mod.rs`)
+/// and, for each, the siblings it names.
+fn folder_graph(dir: &Path, prefix: &str) -> BTreeMap<String, Vec<String>> {
+    let mut modules: BTreeMap<String, PathBuf> = BTreeMap::new();
+    for e in std::fs::read_dir(dir).expect("readable folder") {
+        let p = e.expect("entry").path();
+        let name = p
+            .file_stem()
+            .and_then(|n| n.to_str())
+            .unwrap_or("")
+            .to_string();
+        let is_module = (p.is_dir() && p.join("mod.rs").exists())
+            || (p.extension().is_some_and(|e| e == "rs")
+                && !["mod", "lib", "main"].contains(&name.as_str()));
+        if is_module {
+            modules.insert(name, p);
+        }
+    }
+    let names: Vec<String> = modules.keys().cloned().collect();
+    modules
+        .iter()
+        .map(|(m, p)| {
+            let mut files = Vec::new();
+            sources(p, &mut files);
+            let mut uses = Vec::new();
+            for f in files {
+                let text = std::fs::read_to_string(&f).expect("readable source");
+                // A module's tests (at its end) may use any sibling, e.g. the O(n²)
+                // reference search.
+                let code = text.split("#[cfg(test)]").next().unwrap_or("");
+                for u in sibling_uses(code, prefix, &names) {
+                    if u != *m && !uses.contains(&u) {
+                        uses.push(u);
+                    }
+                }
+            }
+            (m.clone(), uses)
+        })
+        .collect()
+}
+
+/// A circle of imports in `graph`, if there is one (depth-first search).
+fn circle(graph: &BTreeMap<String, Vec<String>>) -> Option<Vec<String>> {
+    fn visit(
+        m: &str,
+        graph: &BTreeMap<String, Vec<String>>,
+        path: &mut Vec<String>,
+        done: &mut Vec<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(k) = path.iter().position(|p| p == m) {
+            let mut c = path[k..].to_vec();
+            c.push(m.to_string());
+            return Some(c);
+        }
+        if done.iter().any(|d| d == m) {
+            return None;
+        }
+        path.push(m.to_string());
+        for n in graph.get(m).into_iter().flatten() {
+            if let Some(c) = visit(n, graph, path, done) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        done.push(m.to_string());
+        None
+    }
+    let mut done = Vec::new();
+    graph
+        .keys()
+        .find_map(|m| visit(m, graph, &mut Vec::new(), &mut done))
+}
+
+/// Inside every folder of `src`, the modules import each other one way only: no circle of
+/// `super::` (or `crate::folder::`) uses among siblings outside their tests, so each folder
+/// has a layering of its own (`sph/pair.rs`, the pair vocabulary, imports no pass; `scenario/validate.rs`
+/// builds on `keys.rs`, never the reverse).
+#[test]
+fn no_folder_holds_a_circle_of_imports() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut folders = Vec::new();
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+        out.push(dir.to_path_buf());
+        for e in std::fs::read_dir(dir).expect("readable folder") {
+            let p = e.expect("entry").path();
+            if p.is_dir() {
+                walk(&p, out);
+            }
+        }
+    }
+    walk(&src, &mut folders);
+    let mut circles = Vec::new();
+    for dir in &folders {
+        // The path from the crate root: the engine is a crate of its own.
+        let rel = dir
+            .strip_prefix(src.join("engine"))
+            .or_else(|_| dir.strip_prefix(&src))
+            .expect("inside src");
+        let prefix: Vec<&str> = rel.iter().filter_map(|c| c.to_str()).collect();
+        if prefix.is_empty() {
+            continue; // the crate roots: `offences` layers their modules
+        }
+        if let Some(c) = circle(&folder_graph(dir, &prefix.join("::"))) {
+            circles.push(format!("{}: {}", dir.display(), c.join(" → ")));
+        }
+    }
+    assert!(folders.len() >= 10, "found only {} folders", folders.len());
+    assert!(
+        circles.is_empty(),
+        "circles of imports:\n{}",
+        circles.join("\n")
+    );
+}
+
+#[test]
+fn the_folder_check_finds_a_circle() {
+    let siblings = vec![
+        "keys".to_string(),
+        "validate".to_string(),
+        "load".to_string(),
+    ];
+    assert_eq!(
+        sibling_uses(
+            "use super::{keys, load::from_str};\n// super::validate\n",
+            "scenario",
+            &siblings
+        ),
+        vec!["keys", "load"]
+    );
+    assert_eq!(
+        sibling_uses(
+            "let x = crate::scenario::validate::with(s);",
+            "scenario",
+            &siblings
+        ),
+        vec!["validate"]
+    );
+    let mut g = BTreeMap::new();
+    g.insert("keys".to_string(), vec!["validate".to_string()]);
+    g.insert("validate".to_string(), vec!["load".to_string()]);
+    g.insert("load".to_string(), vec![]);
+    assert_eq!(circle(&g), None);
+    g.insert("load".to_string(), vec!["keys".to_string()]);
+    assert_eq!(
+        circle(&g),
+        Some(vec![
+            "keys".into(),
+            "validate".into(),
+            "load".into(),
+            "keys".into()
+        ])
+    );
+}

@@ -67,7 +67,7 @@ impl Solver {
                         params.kernel,
                         params.mass,
                         &s.packed.xr,
-                        forces::Support {
+                        pair::Support {
                             cutoff: &p.cutoff,
                             lists,
                         },
@@ -139,7 +139,7 @@ impl Solver {
                 k,
                 params,
                 &s.packed,
-                forces::Support {
+                pair::Support {
                     cutoff: &p.cutoff,
                     lists,
                 },
@@ -162,7 +162,7 @@ impl Solver {
         }
         if gradh {
             // Field by field: `acc` is written while the others are read.
-            let fields = forces::Fields {
+            let fields = pair::Fields {
                 pos: &p.pos,
                 vel: &p.vel,
                 rho: &p.rho,
@@ -184,8 +184,8 @@ impl Solver {
 
 /// The partner lists of a pass, and the constant cut-off when the method has one (the pair
 /// kernel is then the plain one).
-pub(super) fn pair_setup(search: &NeighborSearch) -> (forces::Partners<'_>, Option<f32>) {
-    let lists = forces::Partners {
+pub(super) fn pair_setup(search: &NeighborSearch) -> (pair::Partners<'_>, Option<f32>) {
+    let lists = pair::Partners {
         fluid: &search.interactions,
         walls: &search.walls,
     };
@@ -194,8 +194,8 @@ pub(super) fn pair_setup(search: &NeighborSearch) -> (forces::Partners<'_>, Opti
 }
 
 /// The particle fields the pair passes read.
-pub(super) fn fields(p: &Particles) -> forces::Fields<'_> {
-    forces::Fields {
+pub(super) fn fields(p: &Particles) -> pair::Fields<'_> {
+    pair::Fields {
         pos: &p.pos,
         vel: &p.vel,
         rho: &p.rho,
@@ -237,12 +237,12 @@ pub(super) fn grad_h_density(
 /// The continuity equation's rate into `drho` and `ρ += step·dρ/dt` over the lists and the
 /// packed positions (`cached`: the kernel gradients of the last pass are reused).
 #[allow(clippy::too_many_arguments)]
-pub(super) fn advance_continuity<P: forces::PairKernel>(
+pub(super) fn advance_continuity<P: pair::PairKernel>(
     loops: PairLoops,
     k: P,
     params: &SphParams,
     p: &mut Particles,
-    lists: forces::Partners<'_>,
+    lists: pair::Partners<'_>,
     s: &mut Scratch,
     step: f32,
     cached: bool,
@@ -252,7 +252,7 @@ pub(super) fn advance_continuity<P: forces::PairKernel>(
         loops,
         k,
         params,
-        forces::Continuity {
+        pair::Continuity {
             xr: &s.packed.xr,
             vel: &p.vel,
             cutoff: &p.cutoff,

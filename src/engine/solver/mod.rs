@@ -39,7 +39,7 @@ use crate::par;
 use crate::sph::timestep::{self, StepBounds};
 use crate::sph::{
     DensityMode, DensityUpdate, PairLoops, Shifting, Slip, SphParams, boundary, forces, grad_h,
-    lind2012, springel2002,
+    lind2012, pair, springel2002,
 };
 use crate::with_pair_kernel;
 use glam::Vec3A;
@@ -72,10 +72,10 @@ struct Scratch {
     bounds: Vec<StepBounds>,
     moves: Vec<MoveCounts>,
     stats: Vec<stats::Partial>,
-    cache: forces::PairCache,
+    cache: pair::PairCache,
     /// `cache` holds the kernel gradients of the current lists, positions, cut-offs and kernel.
     cache_valid: bool,
-    packed: forces::Packed,
+    packed: pair::Packed,
     grad_h: grad_h::GradH,
     shift: Vec<Vec3A>,
     /// knn_smooth: Ω_i of [`springel2002`].

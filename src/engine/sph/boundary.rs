@@ -9,7 +9,7 @@
 //! `v_w = 2·v_wall − Σ v_f W_wf / Σ W_wf` (Adami, Hu & Adams 2012; the walls are at rest).
 use serde::{Deserialize, Serialize};
 
-use super::forces::{Fields, PairKernel};
+use super::pair::{Fields, PairKernel};
 use super::{Slip, SphParams, eos};
 use crate::neighbors::NeighborLists;
 use glam::Vec3A;
@@ -96,7 +96,7 @@ pub(crate) fn wall_pressure<P: PairKernel>(
 mod tests {
     use super::*;
     use crate::neighbors::brute;
-    use crate::sph::forces::Uniform;
+    use crate::sph::pair::Uniform;
     use crate::sph::{CubicSpline, DensityDiffusion, eos};
 
     fn params(slip: Slip) -> SphParams {

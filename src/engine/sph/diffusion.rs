@@ -27,7 +27,7 @@
 //! layer, so walls are left out as in Molteni & Colagrossi's original.
 
 use super::eos;
-use super::forces::PairKernel;
+use super::pair::PairKernel;
 use crate::neighbors::NeighborLists;
 use glam::{Mat3A, Vec3A, Vec4};
 use rayon::prelude::*;
@@ -408,7 +408,7 @@ mod tests {
     use super::molteni2009::Molteni2009;
     use super::*;
     use crate::neighbors::brute;
-    use crate::sph::forces::{Symmetrised, Uniform};
+    use crate::sph::pair::{Symmetrised, Uniform};
     use crate::sph::{CubicSpline, eos};
 
     /// A 9 × 9 × 9 lattice at spacing 1 with the density `rho(x)`; the lists hold every pair

@@ -8,246 +8,17 @@
 //!
 //! Each pass takes a [`PairLoops`]: its scalar loops here are the reference, the others run the
 //! same pair terms over tiles of 16 partners ([`super::tiles`]).
-use serde::{Deserialize, Serialize};
-
 use super::diffusion::{self, DensityDiffusion, Diffusion};
-use super::kernel::{CubicSpline, Kernel, KernelKind, WendlandC2};
-use super::pair;
+use super::kernel::KernelKind;
+use super::pair::{
+    self, Continuity, Packed, PairCache, PairKernel, Partners, Support, self_weight, xyz,
+};
 use super::tiles::{self, PairLoops};
 use super::timestep::StepBounds;
 use super::{Scheme, Slip, SphParams, eos};
-use crate::neighbors::NeighborLists;
 use crate::neighbors::lists::{CHUNK_ROWS, par_rows};
 use glam::{Vec3A, Vec4};
 use rayon::prelude::*;
-
-/// A kernel evaluated for a pair, given both cut-off radii.
-pub trait PairKernel: Copy + Send + Sync {
-    /// Whether the kernel reads the partner's cut-off (per-particle radii): the tiled loops
-    /// gather it only then.
-    const PER_PARTICLE: bool;
-    /// Whether the tiled passes keep each pair's kernel gradient factor in the
-    /// [`PairCache`] from the pass that evaluates it to the passes that read it. A uniform
-    /// kernel's factor is evaluated afresh in every pass instead: a square root, a division
-    /// and a polynomial per lane cost about what storing and streaming back four bytes per
-    /// pair cost, and the cache was a quarter of rcut's memory at 1M particles. The
-    /// symmetrised kernel's factor costs two kernel evaluations, so it is kept (evaluated,
-    /// knn's force-density phase ran 1.1–1.24× slower; `benches/NOTES.md`). The scalar
-    /// reference always keeps it.
-    const KEEPS_GRADIENTS: bool;
-    /// `W_ij`.
-    fn w(&self, r: f32, ci: f32, cj: f32) -> f32;
-    /// `dW_ij/dr`.
-    fn dw(&self, r: f32, ci: f32, cj: f32) -> f32;
-    /// Both at once.
-    fn w_dw(&self, r: f32, ci: f32, cj: f32) -> (f32, f32);
-    /// Mean smoothing length of a pair, `h = (rcut_i + rcut_j)/4`; `cj` is only called
-    /// for per-particle radii, so the uniform kernel never loads the neighbour's cut-off.
-    fn h(&self, ci: f32, cj: impl FnOnce() -> f32) -> f32;
-}
-
-/// One global cut-off radius (rcut): one kernel evaluation per pair.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Uniform<K>(pub K, pub f32);
-
-impl<K: Kernel> PairKernel for Uniform<K> {
-    const PER_PARTICLE: bool = false;
-    const KEEPS_GRADIENTS: bool = false;
-    #[inline]
-    fn w(&self, r: f32, _: f32, _: f32) -> f32 {
-        self.0.w(r, self.1)
-    }
-    #[inline]
-    fn dw(&self, r: f32, _: f32, _: f32) -> f32 {
-        self.0.dw_dr(r, self.1)
-    }
-    #[inline]
-    fn w_dw(&self, r: f32, _: f32, _: f32) -> (f32, f32) {
-        self.0.w_and_dw(r, self.1)
-    }
-    #[inline]
-    fn h(&self, _: f32, _: impl FnOnce() -> f32) -> f32 {
-        0.5 * self.1
-    }
-}
-
-/// Per-particle cut-off radii (knn): the symmetrised kernel of eq. (1).
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Symmetrised<K>(pub K);
-
-impl<K: Kernel> PairKernel for Symmetrised<K> {
-    const PER_PARTICLE: bool = true;
-    const KEEPS_GRADIENTS: bool = true;
-    #[inline]
-    fn w(&self, r: f32, ci: f32, cj: f32) -> f32 {
-        0.5 * (self.0.w(r, ci) + self.0.w(r, cj))
-    }
-    #[inline]
-    fn dw(&self, r: f32, ci: f32, cj: f32) -> f32 {
-        0.5 * (self.0.dw_dr(r, ci) + self.0.dw_dr(r, cj))
-    }
-    #[inline]
-    fn w_dw(&self, r: f32, ci: f32, cj: f32) -> (f32, f32) {
-        let (wi, di) = self.0.w_and_dw(r, ci);
-        let (wj, dj) = self.0.w_and_dw(r, cj);
-        (0.5 * (wi + wj), 0.5 * (di + dj))
-    }
-    #[inline]
-    fn h(&self, ci: f32, cj: impl FnOnce() -> f32) -> f32 {
-        0.25 * (ci + cj())
-    }
-}
-
-/// Run `f` with the pair kernel matching the kernel kind and the cut-off mode.
-#[macro_export]
-#[doc(hidden)]
-macro_rules! with_pair_kernel {
-    ($kind:expr, $uniform:expr, |$k:ident| $body:expr) => {
-        match ($kind, $uniform) {
-            ($crate::sph::KernelKind::Cubic, Some(r)) => {
-                let $k = $crate::sph::forces::Uniform($crate::sph::CubicSpline, r);
-                $body
-            }
-            ($crate::sph::KernelKind::Wendland, Some(r)) => {
-                let $k = $crate::sph::forces::Uniform($crate::sph::WendlandC2, r);
-                $body
-            }
-            ($crate::sph::KernelKind::Cubic, None) => {
-                let $k = $crate::sph::forces::Symmetrised($crate::sph::CubicSpline);
-                $body
-            }
-            ($crate::sph::KernelKind::Wendland, None) => {
-                let $k = $crate::sph::forces::Symmetrised($crate::sph::WendlandC2);
-                $body
-            }
-        }
-    };
-}
-
-/// Self-contribution `W(0, rcut_i)` of a particle to its own density.
-#[inline]
-pub(crate) fn self_weight(kind: KernelKind, cutoff: f32) -> f32 {
-    match kind {
-        KernelKind::Cubic => CubicSpline.w(0.0, cutoff),
-        KernelKind::Wendland => WendlandC2.w(0.0, cutoff),
-    }
-}
-
-/// Read-only particle fields, indexed like the neighbour lists (fluid first, then walls).
-#[derive(Clone, Copy)]
-pub(crate) struct Fields<'a> {
-    /// Positions.
-    pub pos: &'a [Vec3A],
-    /// Velocities (zero for walls).
-    pub vel: &'a [Vec3A],
-    /// Densities.
-    pub rho: &'a [f32],
-    /// Pressures.
-    pub pressure: &'a [f32],
-    /// Cut-off radii.
-    pub cutoff: &'a [f32],
-}
-
-/// The fluid and wall partners of each fluid particle.
-#[derive(Clone, Copy)]
-pub(crate) struct Partners<'a> {
-    /// Fluid partners.
-    pub fluid: &'a NeighborLists,
-    /// Wall partners.
-    pub walls: &'a NeighborLists,
-}
-
-/// The support of each fluid particle's kernel: its cut-off radius and its partners.
-#[derive(Clone, Copy)]
-pub(crate) struct Support<'a> {
-    /// Cut-off radius of every particle (fluid, then walls).
-    pub cutoff: &'a [f32],
-    /// The partner lists.
-    pub lists: Partners<'a>,
-}
-
-/// Per-pair values kept from the density pass for the force pass: the kernel gradient
-/// factor `g_ij = (dW_ij/dr)/r_ij`, so that `∇_i W_ij = x_ij·g_ij`, aligned with the entries
-/// of the fluid and wall lists. Positions do not change between the two passes, so the
-/// kernel is evaluated once per pair and step where it is kept (see
-/// [`PairKernel::KEEPS_GRADIENTS`]; otherwise the cache is empty).
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub(crate) struct PairCache {
-    /// `g_ij` of the fluid partners.
-    pub fluid: Vec<f32>,
-    /// `g_ij` of the wall partners.
-    pub walls: Vec<f32>,
-}
-
-impl PairCache {
-    /// Size the cache for the current lists (buffers are kept).
-    pub(crate) fn fit(&mut self, lists: Partners<'_>) {
-        // A sixteenth: the lists' totals change a little at every build, and a growth
-        // reallocates the whole cache.
-        let slack = crate::par::Slack { div: 16, extra: 0 };
-        slack.resize(&mut self.fluid, lists.fluid.total(), 0.0);
-        slack.resize(&mut self.walls, lists.walls.total(), 0.0);
-    }
-
-    /// Whether the passes of kernel `P` run by `loops` keep the gradients here (see
-    /// [`PairKernel::KEEPS_GRADIENTS`]).
-    pub(crate) fn kept<P: PairKernel>(loops: PairLoops) -> bool {
-        loops == PairLoops::Scalar || P::KEEPS_GRADIENTS
-    }
-
-    /// Whether the cache is sized for `lists` (a pass may read it only then).
-    pub(crate) fn holds(&self, lists: Partners<'_>) -> bool {
-        self.fluid.len() == lists.fluid.total() && self.walls.len() == lists.walls.total()
-    }
-
-    /// Give the buffers back (the passes that run evaluate the gradients afresh).
-    pub(crate) fn release(&mut self) {
-        *self = Self::default();
-    }
-
-    /// Bytes held.
-    pub(crate) fn bytes(&self) -> usize {
-        4 * (self.fluid.capacity() + self.walls.capacity())
-    }
-}
-
-/// The neighbour fields a pair loop reads, packed so that one pair costs two 16-byte loads:
-/// `xr[j] = (x_j, ρ_j)` and `vp[j] = (v_j, p_j/ρ_j²)`, indexed like the particles.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub(crate) struct Packed {
-    /// Position and density.
-    pub xr: Vec<Vec4>,
-    /// Velocity and `p/ρ²`.
-    pub vp: Vec<Vec4>,
-}
-
-impl Packed {
-    /// Size for `n` particles (buffers are kept).
-    pub(crate) fn fit(&mut self, n: usize) {
-        self.xr.resize(n, Vec4::ZERO);
-        self.vp.resize(n, Vec4::ZERO);
-    }
-
-    /// Pack positions and densities of `range`.
-    pub(crate) fn pack_xr(&mut self, range: std::ops::Range<usize>, pos: &[Vec3A], rho: &[f32]) {
-        let s = range.start;
-        self.xr[range.clone()]
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(k, o)| *o = pos[s + k].extend(rho[s + k]));
-    }
-
-    /// Bytes held.
-    pub(crate) fn bytes(&self) -> usize {
-        16 * (self.xr.capacity() + self.vp.capacity())
-    }
-}
-
-#[inline]
-fn xyz(v: Vec4) -> Vec3A {
-    Vec3A::from_vec4(v)
-}
 
 /// `f(i, fluid gradients, wall gradients, out)` over the fluid rows in parallel, each row
 /// with its slices of the pair cache.
@@ -361,19 +132,6 @@ pub(crate) fn fluid_pressure(
             let om = omega.map_or(1.0, |o| o[i]);
             *o = vel[i].extend(*pr / (om * r * r));
         });
-}
-
-/// What the continuity pass reads.
-#[derive(Clone, Copy)]
-pub(crate) struct Continuity<'a> {
-    /// Positions and densities, packed.
-    pub xr: &'a [Vec4],
-    /// Velocities.
-    pub vel: &'a [Vec3A],
-    /// Cut-off radii.
-    pub cutoff: &'a [f32],
-    /// Fluid and wall partners.
-    pub lists: Partners<'a>,
 }
 
 /// [`density_rate`] with the density-diffusion form of `p`; `grad` is scratch for the
@@ -692,13 +450,21 @@ fn pair_forces<P: PairKernel, const RIEMANN: bool>(
                 };
                 if RIEMANN && wall {
                     let pij = pair::pressure_sum(q);
-                    let (fp, fd) =
-                        pair::riemann_wall(m, pij, sn, rhoi, rhoj, r2.sqrt() * gij, rho0, c0);
+                    let (fp, fd) = super::zhang2017::wall_terms(
+                        m,
+                        pij,
+                        sn,
+                        rhoi,
+                        rhoj,
+                        r2.sqrt() * gij,
+                        rho0,
+                        c0,
+                    );
                     a -= grad * fp + xyz(vb) * fd;
                     continue;
                 }
                 let coef = if RIEMANN {
-                    pair::riemann(q, rho0, c0)
+                    super::zhang2017::pair_coefficient(q, rho0, c0)
                 } else {
                     pair::delta_sph(q, alpha, c0)
                 };

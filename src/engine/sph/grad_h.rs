@@ -24,7 +24,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::Kernel;
-use super::forces::{Fields, Partners};
+use super::pair::{Fields, Partners};
 use crate::neighbors::knn::DirectedLists;
 use glam::Vec3A;
 use rayon::prelude::*;

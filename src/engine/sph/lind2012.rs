@@ -23,7 +23,7 @@
 //! DualSPHysics' weakly compressible shifting): particles keep their mass, so mass and the
 //! fluid volume Σ m/ρ are unchanged by the shift itself, and momentum too.
 
-use super::forces::PairKernel;
+use super::pair::PairKernel;
 use crate::neighbors::NeighborLists;
 use glam::{Vec3A, Vec4};
 use rayon::prelude::*;

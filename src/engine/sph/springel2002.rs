@@ -29,7 +29,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::Kernel;
-use super::forces::Partners;
+use super::pair::Partners;
 use crate::neighbors::NeighborLists;
 use glam::{Vec3A, Vec4};
 use rayon::prelude::*;

@@ -20,11 +20,10 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::diffusion::Diffusion;
-use super::forces::{Continuity, Packed, PairKernel, Partners, Support, self_weight};
 use super::kernel::KernelKind;
 use super::pair;
+use super::pair::{Continuity, Packed, PairKernel, Partners, Support, self_weight};
 use glam::{Vec3A, Vec4};
-use serde::{Deserialize, Serialize};
 
 /// Partners per tile: one AVX-512 register of `f32`, two of AVX2.
 pub(crate) const LANES: usize = 16;
@@ -35,87 +34,7 @@ pub(crate) const LANES: usize = 16;
 /// tile of two or three).
 pub(crate) const HALF: usize = 8;
 
-/// Which implementation of the pair loops runs (density, continuity and force passes).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PairLoops {
-    /// The scalar reference: one pair after the other.
-    Scalar,
-    /// Tiles with the baseline instruction set (SSE2 on x86-64, 4 lanes per instruction).
-    Sse2,
-    /// Tiles with AVX2 and FMA (8 lanes).
-    Avx2,
-    /// Tiles with AVX-512F (16 lanes).
-    Avx512,
-}
-
-impl PairLoops {
-    /// Every implementation, in the order reports list them.
-    pub const ALL: [PairLoops; 4] = [
-        PairLoops::Scalar,
-        PairLoops::Sse2,
-        PairLoops::Avx2,
-        PairLoops::Avx512,
-    ];
-
-    /// The fastest implementation this CPU supports.
-    pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512vl")
-                && std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                return PairLoops::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                return PairLoops::Avx2;
-            }
-        }
-        // The baseline tiles are slower than the scalar loops (4 lanes do not pay for the
-        // transposition); they stay as the portable form of the tiles.
-        PairLoops::Scalar
-    }
-
-    /// Whether this CPU can run it.
-    pub fn supported(self) -> bool {
-        match self {
-            PairLoops::Scalar | PairLoops::Sse2 => true,
-            PairLoops::Avx2 => matches!(Self::detect(), PairLoops::Avx2 | PairLoops::Avx512),
-            PairLoops::Avx512 => Self::detect() == PairLoops::Avx512,
-        }
-    }
-
-    /// Name for flags and reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            PairLoops::Scalar => "scalar",
-            PairLoops::Sse2 => "sse2",
-            PairLoops::Avx2 => "avx2",
-            PairLoops::Avx512 => "avx512",
-        }
-    }
-
-    /// Parse a name.
-    pub fn from_name(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|l| l.name() == s)
-    }
-}
-
-impl Default for PairLoops {
-    fn default() -> Self {
-        Self::detect()
-    }
-}
-
-impl std::fmt::Display for PairLoops {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
+pub use super::pair::PairLoops;
 
 /// One row of a pair pass, written once and compiled per instruction set by [`run`].
 pub(crate) trait RowPass: Sync {
@@ -1324,7 +1243,7 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
             let (mut fx, mut fy, mut fz) = if RIEMANN && MIRRORED {
                 let pij = pair::pressure_sum(q);
                 let rg = r2.sqrt() * gij;
-                let (fp, fd) = pair::riemann_wall(m, pij, sn, rhoi, rhoj, rg, rho0, c0);
+                let (fp, fd) = super::zhang2017::wall_terms(m, pij, sn, rhoi, rhoj, rg, rho0, c0);
                 (
                     -(gx * fp + t.u[l] * fd),
                     -(gy * fp + t.v[l] * fd),
@@ -1332,7 +1251,7 @@ impl<P: PairKernel, const RIEMANN: bool> Forces<'_, P, RIEMANN> {
                 )
             } else {
                 let coef = if RIEMANN {
-                    pair::riemann(q, rho0, c0)
+                    super::zhang2017::pair_coefficient(q, rho0, c0)
                 } else {
                     pair::delta_sph(q, alpha, c0)
                 };

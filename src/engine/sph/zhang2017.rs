@@ -39,6 +39,7 @@ use serde::{Deserialize, Serialize};
 
 use super::diffusion::Diffusion;
 use super::eos;
+use super::pair::Pair;
 use glam::Vec3A;
 
 /// η of the low-dissipation limiter.
@@ -49,6 +50,38 @@ pub const ETA: f32 = 3.0;
 #[inline]
 pub fn pressure_jump(du: f32, rho0: f32, c0: f32) -> f32 {
     rho0 * du * (ETA * du.max(0.0)).min(c0)
+}
+
+/// The Riemann solver's pair coefficient : `2P*/(ρ_i ρ_j)`, with the pair's
+/// approach along x_ij, `U_L − U_R = −v_ij·x_ij/r`, limited by
+/// [`pressure_jump`]. The acceleration is `−m·coef·∇_i W_ij`.
+#[inline(always)]
+pub(crate) fn pair_coefficient(q: Pair, rho0: f32, c0: f32) -> f32 {
+    let pij = super::pair::pressure_sum(q);
+    let du = if q.r2 > 0.0 { -q.vr / q.r2.sqrt() } else { 0.0 };
+    (pij + pressure_jump(du, rho0, c0)) / (q.rhoi * q.rhoj)
+}
+
+/// The Riemann solver's wall term of a fluid–wall pair (SPHinXsys' `Contact<Wall>`): the
+/// pressure sum `p_i + p_w` along `∇_i W_ij`, and the pressure jump of the approach along the
+/// wall's inward normal n, `ΔU = −2 v_i·n` (walls at rest), along n with the gradient's
+/// magnitude. Returns `(f_p, f_d)`: the acceleration is `−∇_i W_ij·f_p − n·f_d`.
+/// `sn = 2 v_i·n`, `rg = r_ij·g_ij = dW/dr`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn wall_terms(
+    m: f32,
+    pij: f32,
+    sn: f32,
+    rhoi: f32,
+    rhoj: f32,
+    rg: f32,
+    rho0: f32,
+    c0: f32,
+) -> (f32, f32) {
+    let inv = m / (rhoi * rhoj);
+    let jump = pressure_jump(-sn, rho0, c0);
+    (pij * inv, jump * inv * rg)
 }
 
 /// The continuity equation's Riemann term, `ρ_i V_j (p_i − p_j)/(ρ0 c0) (e·∇_i W_ij)`, as a

@@ -46,7 +46,7 @@ impl Thread {
                     *n = (*n).clamp(1, total.max(2) as i64);
                 }
             }
-            match crate::scenario::keys::with(&l.scenario, &changes) {
+            match crate::scenario::validate::with(&l.scenario, &changes) {
                 Ok(s) => updated.push((k, s)),
                 Err(e) => {
                     self.message = Some(format!("ignored: {e}"));
