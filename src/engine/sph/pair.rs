@@ -1,15 +1,14 @@
 //! The pair vocabulary of the passes, and the pair terms every scheme shares, each written once.
 //!
-//! The scalar reference loops of [`super::forces`] and the tiled loops of [`super::tiles`] both
-//! call these functions: the loops keep only the gathering, the masking and their summation
-//! order. Every function is plain `f32` arithmetic on one pair, so that in the tiled loops the
-//! compiler vectorises it across the lanes; `#[inline(always)]` keeps it free. The operations
-//! are in the order the loops wrote them before, so the results are bitwise the same.
+//! The vocabulary: the pair kernels of eq. (1), the fields and partners a pass reads, the pair
+//! cache, the packed fields, the choice of loops. Nothing here imports a pass, a scheme or a
+//! diffusion form: this module is a leaf of `sph`. A scheme's own pair terms live in its file
+//! ([`super::zhang2017`]), a diffusion form's in its paper's ([`super::diffusion`]).
 //!
-//! It is also the pair vocabulary the passes share: the pair kernels of eq. (1), the fields
-//! and partners a pass reads, the pair cache and the packed fields. Nothing here imports a
-//! pass, a scheme or a diffusion form (a leaf of `sph`); a scheme's own pair terms live in its
-//! file ([`super::zhang2017`]).
+//! The terms: the scalar reference loops of [`super::forces`] and the tiled loops of
+//! [`super::tiles`] both call them, and keep only the gathering, the masking and their
+//! summation order. Each is plain `f32` arithmetic on one pair, so that in the tiled loops the
+//! compiler vectorises it across the lanes; `#[inline(always)]` keeps it free.
 
 use super::kernel::{CubicSpline, Kernel, KernelKind, WendlandC2};
 use crate::neighbors::NeighborLists;

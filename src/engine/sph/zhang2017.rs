@@ -52,9 +52,9 @@ pub fn pressure_jump(du: f32, rho0: f32, c0: f32) -> f32 {
     rho0 * du * (ETA * du.max(0.0)).min(c0)
 }
 
-/// The Riemann solver's pair coefficient : `2P*/(ρ_i ρ_j)`, with the pair's
-/// approach along x_ij, `U_L − U_R = −v_ij·x_ij/r`, limited by
-/// [`pressure_jump`]. The acceleration is `−m·coef·∇_i W_ij`.
+/// The Riemann solver's pair coefficient `2P*/(ρ_i ρ_j)`, with the pair's approach along
+/// x_ij, `U_L − U_R = −v_ij·x_ij/r`, limited by [`pressure_jump`]. The acceleration is
+/// `−m·coef·∇_i W_ij` (the scalar and the tiled force loops both call it).
 #[inline(always)]
 pub(crate) fn pair_coefficient(q: Pair, rho0: f32, c0: f32) -> f32 {
     let pij = super::pair::pressure_sum(q);
