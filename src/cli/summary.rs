@@ -67,6 +67,12 @@ pub fn summary(
             "retired": solver.retired,
             "escaped": solver.escaped,
             "over_top": solver.over_top,
+            "leaks": solver.leaks.iter().map(|l| json!({
+                "t": l.time,
+                "id": l.id,
+                "pos": l.pos,
+                "vel": l.vel,
+            })).collect::<Vec<_>>(),
         },
         "steps": solver.step,
         "sim_time": solver.time,

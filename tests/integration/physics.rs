@@ -502,3 +502,27 @@ fn free_slip_walls_do_not_leak_at_a_16_over_1_s() {
         }
     }
 }
+
+/// A particle that goes through a wall is counted as escaped and recorded with the time, its
+/// identity, where it was past the wall and its velocity (`Solver::leaks`, the summary's
+/// `particles.leaks`), so that a leak can be found: here one put below the floor's first row
+/// of wall particles before the first step.
+#[test]
+fn a_leak_is_recorded_with_where_and_when() {
+    let s = load("scenarios/dam_break.toml", &["spacing=0.0071438"]);
+    let mut solver = Solver::new(s.setup());
+    let dx = solver.spacing;
+    let id = solver.particles.id[0];
+    let x = solver.particles.pos[0];
+    solver.particles.pos[0] = glam::Vec3A::new(x.x, x.y, -dx);
+    solver.particles.vel[0] = glam::Vec3A::new(0.0, 0.0, -0.1);
+    let (o, _) = run(&mut solver, End::Steps(3), 0.0);
+    assert!(o.completed, "{o:?}");
+    assert_eq!(solver.escaped, 1);
+    assert_eq!(solver.leaks.len(), 1, "{:?}", solver.leaks);
+    let leak = solver.leaks[0];
+    assert_eq!(leak.id, id);
+    assert!(leak.pos[2] < -0.5 * dx, "{leak:?}");
+    assert!(leak.vel[2] < 0.0, "{leak:?}");
+    assert!(leak.time > 0.0 && leak.time <= solver.time, "{leak:?}");
+}

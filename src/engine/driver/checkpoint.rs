@@ -113,8 +113,9 @@ impl std::error::Error for CheckpointError {}
 
 const MAGIC: &[u8; 8] = b"SPHLABCK";
 /// Bumped whenever a saved type changes shape or meaning (format 4: rcut's pair cache may be
-/// empty while marked valid, which a build of format 3 would read).
-const FORMAT: u32 = 4;
+/// empty while marked valid, which a build of format 3 would read; format 5: the solver keeps
+/// its leaks).
+const FORMAT: u32 = 5;
 
 /// Everything a run needs to continue.
 #[derive(Clone, Debug, Serialize, Deserialize)]

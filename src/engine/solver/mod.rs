@@ -48,6 +48,22 @@ use std::time::Instant;
 
 use crate::neighbors::lists::CHUNK_ROWS;
 
+/// How many leaks [`Solver::leaks`] keeps.
+pub const MAX_LEAKS: usize = 100;
+
+/// A fluid particle that went through a wall: when, which, and its state on the way out.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Leak {
+    /// Simulated time at the end of the step it crossed in (s).
+    pub time: f64,
+    /// The particle's identity.
+    pub id: u32,
+    /// Its position past the wall's first layer of particles (m).
+    pub pos: [f32; 3],
+    /// Its velocity (m/s).
+    pub vel: [f32; 3],
+}
+
 /// `Particles::exited` marker of a particle that went over the top of the walls.
 pub const OVER_TOP: u8 = u8::MAX;
 
@@ -55,6 +71,8 @@ pub const OVER_TOP: u8 = u8::MAX;
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
 struct MoveCounts {
     leaked: usize,
+    /// The first particle of the chunk that leaked in this step: id, position and velocity.
+    first_leak: Option<(u32, Vec3A, Vec3A)>,
     over_top: usize,
     exited: [usize; MAX_OPENINGS],
 }
@@ -125,6 +143,9 @@ pub struct Solver {
     pub retired: usize,
     /// Fluid particles that leaked through a wall.
     pub escaped: usize,
+    /// Where and when the first [`MAX_LEAKS`] leaks happened (at most one per chunk of
+    /// particles and step is recorded; `escaped` counts them all).
+    pub leaks: Vec<Leak>,
     /// Cumulative particles out through each opening.
     pub outflow: [usize; MAX_OPENINGS],
     /// Cumulative particles that splashed over the top of an open tank's walls.
@@ -221,6 +242,7 @@ impl Solver {
             fluid_height,
             retired: 0,
             escaped: 0,
+            leaks: Vec::with_capacity(MAX_LEAKS),
             outflow: [0; MAX_OPENINGS],
             over_top: 0,
             initial_dt: 0.0,

@@ -49,8 +49,9 @@ impl Solver {
             .zip(p.vel[..n].par_chunks_mut(CHUNK_ROWS))
             .zip(p.acc[..n].par_chunks(CHUNK_ROWS))
             .zip(p.exited[..n].par_chunks_mut(CHUNK_ROWS))
+            .zip(p.id[..n].par_chunks(CHUNK_ROWS))
             .zip(self.scratch.moves.par_iter_mut())
-            .for_each(|((((x, v), a), exited), counts)| {
+            .for_each(|(((((x, v), a), exited), id), counts)| {
                 for k in 0..x.len() {
                     if kick {
                         v[k] += a[k] * half;
@@ -70,8 +71,10 @@ impl Solver {
                             counts.over_top += 1;
                         }
                         _ => {
-                            // A leak: count it and take the particle out of the domain.
+                            // A leak: count it, keep where it went, and take the particle
+                            // out of the domain.
                             counts.leaked += 1;
+                            counts.first_leak.get_or_insert((id[k], x[k], v[k]));
                             x[k] = Vec3A::splat(f32::INFINITY);
                         }
                     }
@@ -79,6 +82,16 @@ impl Solver {
             });
         for c in &self.scratch.moves {
             self.escaped += c.leaked;
+            if let Some((id, x, v)) = c.first_leak
+                && self.leaks.len() < MAX_LEAKS
+            {
+                self.leaks.push(Leak {
+                    time: self.time + dt as f64,
+                    id,
+                    pos: x.to_array(),
+                    vel: v.to_array(),
+                });
+            }
             self.over_top += c.over_top;
             for o in 0..MAX_OPENINGS {
                 self.outflow[o] += c.exited[o];
