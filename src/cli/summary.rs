@@ -72,6 +72,8 @@ pub fn summary(
                 "id": l.id,
                 "pos": l.pos,
                 "vel": l.vel,
+                "acc": l.acc,
+                "pressure": l.pressure,
             })).collect::<Vec<_>>(),
         },
         "steps": solver.step,

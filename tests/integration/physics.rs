@@ -504,7 +504,8 @@ fn free_slip_walls_do_not_leak_at_a_16_over_1_s() {
 }
 
 /// A particle that goes through a wall is counted as escaped and recorded with the time, its
-/// identity, where it was past the wall and its velocity (`Solver::leaks`, the summary's
+/// identity, where it was past the wall, its velocity, acceleration and pressure
+/// (`Solver::leaks`, the summary's
 /// `particles.leaks`), so that a leak can be found: here one put below the floor's first row
 /// of wall particles before the first step.
 #[test]
@@ -525,4 +526,8 @@ fn a_leak_is_recorded_with_where_and_when() {
     assert!(leak.pos[2] < -0.5 * dx, "{leak:?}");
     assert!(leak.vel[2] < 0.0, "{leak:?}");
     assert!(leak.time > 0.0 && leak.time <= solver.time, "{leak:?}");
+    assert!(
+        leak.pressure.is_finite() && leak.acc.iter().all(|a| a.is_finite()),
+        "{leak:?}"
+    );
 }

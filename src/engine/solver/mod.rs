@@ -62,6 +62,10 @@ pub struct Leak {
     pub pos: [f32; 3],
     /// Its velocity (m/s).
     pub vel: [f32; 3],
+    /// Its acceleration from the last force pass, which kicked it in this step (m/s²).
+    pub acc: [f32; 3],
+    /// Its pressure from that force pass (Pa).
+    pub pressure: f32,
 }
 
 /// `Particles::exited` marker of a particle that went over the top of the walls.
@@ -71,8 +75,9 @@ pub const OVER_TOP: u8 = u8::MAX;
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
 struct MoveCounts {
     leaked: usize,
-    /// The first particle of the chunk that leaked in this step: id, position and velocity.
-    first_leak: Option<(u32, Vec3A, Vec3A)>,
+    /// The first particle of the chunk that leaked in this step: id, position, velocity,
+    /// acceleration and pressure.
+    first_leak: Option<(u32, Vec3A, Vec3A, Vec3A, f32)>,
     over_top: usize,
     exited: [usize; MAX_OPENINGS],
 }

@@ -50,8 +50,9 @@ impl Solver {
             .zip(p.acc[..n].par_chunks(CHUNK_ROWS))
             .zip(p.exited[..n].par_chunks_mut(CHUNK_ROWS))
             .zip(p.id[..n].par_chunks(CHUNK_ROWS))
+            .zip(p.pressure[..n].par_chunks(CHUNK_ROWS))
             .zip(self.scratch.moves.par_iter_mut())
-            .for_each(|(((((x, v), a), exited), id), counts)| {
+            .for_each(|((((((x, v), a), exited), id), pressure), counts)| {
                 for k in 0..x.len() {
                     if kick {
                         v[k] += a[k] * half;
@@ -74,7 +75,9 @@ impl Solver {
                             // A leak: count it, keep where it went, and take the particle
                             // out of the domain.
                             counts.leaked += 1;
-                            counts.first_leak.get_or_insert((id[k], x[k], v[k]));
+                            counts
+                                .first_leak
+                                .get_or_insert((id[k], x[k], v[k], a[k], pressure[k]));
                             x[k] = Vec3A::splat(f32::INFINITY);
                         }
                     }
@@ -82,7 +85,7 @@ impl Solver {
             });
         for c in &self.scratch.moves {
             self.escaped += c.leaked;
-            if let Some((id, x, v)) = c.first_leak
+            if let Some((id, x, v, a, pressure)) = c.first_leak
                 && self.leaks.len() < MAX_LEAKS
             {
                 self.leaks.push(Leak {
@@ -90,6 +93,8 @@ impl Solver {
                     id,
                     pos: x.to_array(),
                     vel: v.to_array(),
+                    acc: a.to_array(),
+                    pressure,
                 });
             }
             self.over_top += c.over_top;
