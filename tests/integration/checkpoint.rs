@@ -142,6 +142,14 @@ fn a_resumed_run_is_bitwise_the_uninterrupted_run() {
     assert_bitwise("scenarios/side_gap.toml", &["spacing=0.01"], 1201, 2600);
 }
 
+/// What is wrong with the bytes, when the error is about them.
+fn invalid(e: &CheckpointError) -> Option<&Invalid> {
+    match e {
+        CheckpointError::Invalid { why, .. } => Some(why),
+        _ => None,
+    }
+}
+
 #[test]
 fn a_damaged_or_foreign_checkpoint_is_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -164,43 +172,16 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
     let bytes = std::fs::read(&path).expect("reads");
     // Cut short, as a copy interrupted half-way leaves it.
     let e = Checkpoint::decode(&bytes[..bytes.len() / 2]).expect_err("cut short");
-    assert!(
-        matches!(
-            e,
-            CheckpointError::Invalid {
-                why: Invalid::Damaged,
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert_eq!(invalid(&e), Some(&Invalid::Damaged), "{e}");
     assert!(e.to_string().contains("damaged or cut short"), "{e}");
     // One flipped bit in the body.
     let mut flipped = bytes.clone();
     flipped[100] ^= 4;
     let e = Checkpoint::decode(&flipped).expect_err("damaged");
-    assert!(
-        matches!(
-            e,
-            CheckpointError::Invalid {
-                why: Invalid::Damaged,
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert_eq!(invalid(&e), Some(&Invalid::Damaged), "{e}");
     // Not a checkpoint at all.
     let e = Checkpoint::decode(b"[scenario]\nname = \"x\"\n").expect_err("foreign");
-    assert!(
-        matches!(
-            e,
-            CheckpointError::Invalid {
-                why: Invalid::NoHeader,
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert_eq!(invalid(&e), Some(&Invalid::NoHeader), "{e}");
     assert!(e.to_string().contains("not a sphlab checkpoint"), "{e}");
     // Read from a file, the error names it.
     let foreign = dir.path().join("foreign.ckpt");
